@@ -1,0 +1,1 @@
+"""Parts several tools and algorithms share."""

@@ -1,0 +1,173 @@
+"""The METS-v0 scenario configuration: paper defaults (SPEC §1) and validation."""
+
+from __future__ import annotations
+
+import dataclasses
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["METSConfig", "OBS_TYPES"]
+
+OBS_TYPES = ("flat", "dict")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, numbers.Integral) and not isinstance(value, bool)
+
+
+def _is_real(value: Any) -> bool:
+    return isinstance(value, numbers.Real) and not isinstance(value, bool)
+
+
+@dataclass(frozen=True)
+class METSConfig:
+    """Every value of a METS scenario. Defaults are the paper's (§4.1, Table 1) as fixed by SPEC §1.
+
+    Distances are in cells (``cell_size_m`` metres each). Build one with ``METSConfig(**kwargs)`` or
+    :meth:`from_kwargs`; an impossible value raises ``ValueError`` naming the key, the value and what
+    is allowed.
+    """
+
+    grid_size: tuple[int, int] = (20, 20)
+    n_uavs: int = 3
+    base: tuple[int, int] = (0, 0)
+    n_targets: int = 10
+    n_obstacles: int = 15
+    max_steps: int = 50
+    cell_size_m: float = 100.0
+    detect_radius: float = 2.0
+    obstacle_radius: int = 4
+    target_alert_radius: float = 2.0
+    escape_cells: int = 4
+    escape_attempts: int = 1
+    escape_move_prob: float = 0.8
+    escape_detect_prob: float = 0.5
+    sensor_p: float = 0.90
+    prior: float = 0.5
+    p_max: float = 0.5
+    belief_clip: tuple[float, float] = (0.01, 0.99)
+    confirm_threshold: float = 0.95
+    d_safe: float = 1.0
+    reward_weights: tuple[float, float, float] = (1.0, 0.2, 1.0)
+    r_first: float = 5.0
+    r_again: float = 5.0
+    r_collision: float = -1.0
+    gcla: bool = False
+    ascent_rate: float = 0.5
+    ascent_steps: int = 10
+    obs_type: str = "flat"
+    privileged_state: bool = False
+
+    def __post_init__(self) -> None:
+        # Normalise sequences (YAML gives lists) to tuples so configs compare and hash alike.
+        for name in ("grid_size", "base", "belief_clip", "reward_weights"):
+            value = getattr(self, name)
+            if isinstance(value, (list, tuple)):
+                object.__setattr__(self, name, tuple(value))
+        self._validate()
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def keys(cls) -> list[str]:
+        """The names a config takes."""
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: Any) -> METSConfig:
+        """Build a config, rejecting unknown keys with the list of known ones."""
+        unknown = sorted(set(kwargs) - set(cls.keys()))
+        if unknown:
+            raise ValueError(
+                f"Unknown METS config key(s) {unknown}. Allowed keys: {', '.join(cls.keys())}."
+            )
+        return cls(**kwargs)
+
+    def replace(self, **changes: Any) -> METSConfig:
+        """A copy with some values changed (validated again)."""
+        return METSConfig.from_kwargs(**{**self.to_dict(), **changes})
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain values, suitable for YAML / JSON (tuples become lists)."""
+        out = {}
+        for name in self.keys():
+            value = getattr(self, name)
+            out[name] = list(value) if isinstance(value, tuple) else value
+        return out
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def n_cells(self) -> int:
+        return self.grid_size[0] * self.grid_size[1]
+
+    @property
+    def lsfv_size(self) -> int:
+        """Side of the local state field of view window, (2 n_o + 1)."""
+        return 2 * self.obstacle_radius + 1
+
+    @property
+    def obs_size(self) -> int:
+        """Length of the flat observation (Eq. 9, Eq. 16 with GCLA)."""
+        return self.n_cells + self.lsfv_size**2 + (9 if self.gcla else 0) + 2 * self.n_uavs
+
+    @property
+    def state_channels(self) -> int:
+        """Channels of the agent-specific global state image (SPEC §3)."""
+        return 7 + (1 if self.privileged_state else 0)
+
+    # ------------------------------------------------------------------ validation
+    def _fail(self, key: str, allowed: str) -> None:
+        raise ValueError(f"METS config: {key}={getattr(self, key)!r} is invalid; allowed: {allowed}.")
+
+    def _validate(self) -> None:  # noqa: C901 - one flat list of checks reads best
+        gs = self.grid_size
+        if not (isinstance(gs, tuple) and len(gs) == 2 and all(_is_int(v) for v in gs) and min(gs) >= 3):
+            self._fail("grid_size", "a pair of integers (N_x, N_y), each >= 3")
+        for key in ("n_uavs", "max_steps"):
+            if not _is_int(getattr(self, key)) or getattr(self, key) < 1:
+                self._fail(key, "an integer >= 1")
+        b = self.base
+        if not (isinstance(b, tuple) and len(b) == 2 and all(_is_int(v) for v in b)):
+            self._fail("base", "a pair of integer cell coordinates (x, y)")
+        if not (0 <= b[0] < gs[0] and 0 <= b[1] < gs[1]):
+            self._fail("base", f"a cell inside the grid, 0 <= x < {gs[0]} and 0 <= y < {gs[1]}")
+        for key in ("n_targets", "n_obstacles", "obstacle_radius", "escape_cells", "escape_attempts", "ascent_steps"):
+            if not _is_int(getattr(self, key)) or getattr(self, key) < 0:
+                self._fail(key, "an integer >= 0")
+        free = self.n_cells - self._base_neighbourhood_size()
+        if self.n_targets + self.n_obstacles > free:
+            raise ValueError(
+                f"METS config: n_targets + n_obstacles = {self.n_targets} + {self.n_obstacles} is invalid; "
+                f"allowed: at most {free}, the cells of the {gs[0]}x{gs[1]} grid outside the base's 3x3 neighbourhood."
+            )
+        for key in ("cell_size_m",):
+            if not _is_real(getattr(self, key)) or getattr(self, key) <= 0:
+                self._fail(key, "a number > 0")
+        for key in ("detect_radius", "target_alert_radius", "d_safe", "ascent_rate"):
+            if not _is_real(getattr(self, key)) or getattr(self, key) < 0:
+                self._fail(key, "a number >= 0")
+        for key in ("escape_move_prob", "escape_detect_prob", "sensor_p", "p_max", "confirm_threshold", "prior"):
+            v = getattr(self, key)
+            if not _is_real(v) or not 0.0 <= v <= 1.0:
+                self._fail(key, "a probability in [0, 1]")
+        c = self.belief_clip
+        if not (isinstance(c, tuple) and len(c) == 2 and all(_is_real(v) for v in c) and 0.0 <= c[0] < c[1] <= 1.0):
+            self._fail("belief_clip", "a pair (low, high) with 0 <= low < high <= 1")
+        if not c[0] <= self.prior <= c[1]:
+            self._fail("prior", f"a probability inside belief_clip [{c[0]}, {c[1]}]")
+        w = self.reward_weights
+        if not (isinstance(w, tuple) and len(w) == 3 and all(_is_real(v) for v in w)):
+            self._fail("reward_weights", "three numbers (w1, w2, w3) of Eq. 10")
+        for key in ("r_first", "r_again", "r_collision"):
+            if not _is_real(getattr(self, key)):
+                self._fail(key, "a number")
+        for key in ("gcla", "privileged_state"):
+            if not isinstance(getattr(self, key), bool):
+                self._fail(key, "True or False")
+        if self.obs_type not in OBS_TYPES:
+            self._fail("obs_type", " or ".join(repr(t) for t in OBS_TYPES))
+
+    def _base_neighbourhood_size(self) -> int:
+        bx, by = self.base
+        nx, ny = self.grid_size
+        return (min(bx + 1, nx - 1) - max(bx - 1, 0) + 1) * (min(by + 1, ny - 1) - max(by - 1, 0) + 1)

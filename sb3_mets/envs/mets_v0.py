@@ -1,0 +1,225 @@
+"""METS-v0: the multi-UAV escape target search scenario as a PettingZoo ParallelEnv.
+
+The env is a view of a one-copy :class:`~sb3_mets.envs.core.METSCore`; every mechanic lives there.
+
+>>> from sb3_mets.envs import mets_v0
+>>> env = mets_v0.parallel_env(gcla=True)
+>>> obs, infos = env.reset(seed=1)
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from sb3_mets.envs.config import METSConfig
+from sb3_mets.envs.core import METSCore
+
+__all__ = ["parallel_env", "raw_env", "env", "METSParallelEnv", "observation_space_for", "state_space_for"]
+
+
+def observation_space_for(config: METSConfig) -> spaces.Space:
+    """One UAV's observation space: a flat Box, or Dict {"obs", "state"} when ``obs_type="dict"``."""
+    flat = spaces.Box(low=-1.0, high=1.0, shape=(config.obs_size,), dtype=np.float32)
+    if config.obs_type == "flat":
+        return flat
+    state = spaces.Box(low=0.0, high=1.0, shape=(config.state_channels, *config.grid_size), dtype=np.float32)
+    return spaces.Dict({"obs": flat, "state": state})
+
+
+def state_space_for(config: METSConfig) -> spaces.Box:
+    """The space of ``state()``: the shared global planes (see :meth:`METSCore.shared_state`)."""
+    planes = 6 + (1 if config.privileged_state else 0)
+    return spaces.Box(low=0.0, high=float(max(config.n_uavs, 1)), shape=(planes, *config.grid_size), dtype=np.float32)
+
+
+class METSParallelEnv(ParallelEnv):
+    """N_u UAVs search a grid for targets that flee when they notice a UAV (SPEC §1–§4).
+
+    :param render_mode: None, ``"rgb_array"`` (an H × W × 3 uint8 picture, as the paper's Fig. 10) or
+        ``"human"`` (a matplotlib window)
+    :param config: a :class:`METSConfig`; or give its values as keyword arguments
+    """
+
+    metadata = {"name": "mets_v0", "render_modes": ["human", "rgb_array"], "render_fps": 4, "is_parallelizable": True}
+
+    def __init__(self, render_mode: str | None = None, config: METSConfig | None = None, **kwargs: Any) -> None:
+        if config is not None and kwargs:
+            raise ValueError(f"Give either config or keyword values, not both (got config and {sorted(kwargs)}).")
+        self.config = config if config is not None else METSConfig.from_kwargs(**kwargs)
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode={render_mode!r} is invalid; allowed: None, 'human', 'rgb_array'.")
+        self.render_mode = render_mode
+        self.core = METSCore(self.config, 1)
+        self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
+        self.agent_name_mapping = {a: i for i, a in enumerate(self.possible_agents)}
+        self.agents: list[str] = []
+        self._obs_space = observation_space_for(self.config)
+        self._act_space = spaces.Discrete(9)
+        self.state_space = state_space_for(self.config)
+        self._history: list[tuple[np.ndarray, np.ndarray]] = []
+        self._renderer = None
+        self._seeded = False
+
+    # ------------------------------------------------------------------ spaces
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._obs_space
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._act_space
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None or not self._seeded:
+            self.core.seed([seed])
+            self._seeded = True
+        self.core.reset()
+        self.agents = self.possible_agents[:]
+        self._history = [self._snapshot()]
+        obs = self._observe()
+        return obs, {a: {} for a in self.agents}
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first.")
+        missing = [a for a in self.agents if a not in actions]
+        unknown = [a for a in actions if a not in self.agent_name_mapping]
+        if missing or unknown:
+            raise ValueError(
+                f"actions must have one entry per agent {self.agents}; missing {missing}, unknown {unknown}."
+            )
+        try:
+            batch = np.array([[actions[a] for a in self.possible_agents]])
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"actions {actions!r} are invalid; allowed: one integer 0..8 per agent.") from err
+        reward, done = self.core.step(batch)
+        if self.render_mode is not None:  # trails for the picture
+            self._history.append(self._snapshot())
+        obs = self._observe()
+        r = float(reward[0])
+        truncated = bool(done[0])
+        agents = self.agents
+        rewards = {a: r for a in agents}
+        terminations = {a: False for a in agents}
+        truncations = {a: truncated for a in agents}
+        if truncated:
+            metrics = self.core.metrics(0)
+            infos = {a: dict(metrics) for a in agents}
+            self.agents = []
+        else:
+            infos = {a: {} for a in agents}
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _observe(self) -> dict:
+        flat = self.core.observations()[0]
+        if self.config.obs_type == "flat":
+            return {a: flat[i] for i, a in enumerate(self.possible_agents)}
+        states = self.core.agent_states()[0]
+        return {a: {"obs": flat[i], "state": states[i]} for i, a in enumerate(self.possible_agents)}
+
+    def state(self) -> np.ndarray:
+        """The global state (SPEC §3): shared planes, see :meth:`METSCore.shared_state`."""
+        return self.core.shared_state()[0]
+
+    def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
+        c = self.core
+        return c.uav_xy[0].copy(), c.target_xy[0].copy()
+
+    def render(self):
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() called without a render_mode; make the env with render_mode='rgb_array' or 'human'.")
+            return None
+        from sb3_mets.envs.rendering import METSRenderer
+
+        if self._renderer is None:
+            self._renderer = METSRenderer(self.config, human=self.render_mode == "human")
+        return self._renderer.draw(self.core, 0, self._history)
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    # ------------------------------------------------------------------ read-only views for tests and tools
+    @property
+    def belief_map(self) -> np.ndarray:
+        """b_{x,y}: (N_x, N_y) target existence probabilities."""
+        return self.core.grid(self.core.belief)[0]
+
+    @property
+    def uav_cells(self) -> np.ndarray:
+        """(n_uavs, 2) UAV cells (x, y)."""
+        return _readonly(self.core.uav_xy[0])
+
+    @property
+    def target_cells(self) -> np.ndarray:
+        """(n_targets, 2) target cells (x, y)."""
+        return _readonly(self.core.target_xy[0])
+
+    @property
+    def target_states(self) -> np.ndarray:
+        """(n_targets,) 0 = STATIONARY, 1 = ESCAPING."""
+        return _readonly(self.core.target_state[0])
+
+    @property
+    def targets_found(self) -> np.ndarray:
+        """(n_targets,) whether each target has been first searched."""
+        return _readonly(self.core.found[0])
+
+    @property
+    def known_obstacles(self) -> np.ndarray:
+        """(N_x, N_y) obstacles the UAVs have sensed."""
+        return self.core.grid(self.core.known_obstacles)[0]
+
+    @property
+    def true_obstacles(self) -> np.ndarray:
+        """(N_x, N_y) all obstacles."""
+        return self.core.grid(self.core.true_obstacles)[0]
+
+    @property
+    def scanned_mask(self) -> np.ndarray:
+        """(N_x, N_y) cells scanned at least once this episode."""
+        return self.core.grid(self.core.scanned)[0]
+
+    @property
+    def step_count(self) -> int:
+        return int(self.core.t[0])
+
+    def metrics(self) -> dict[str, float]:
+        """The episode metrics of SPEC §4 so far."""
+        return self.core.metrics(0)
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+def raw_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
+    """The unwrapped METS-v0 parallel env."""
+    return METSParallelEnv(render_mode=render_mode, **kwargs)
+
+
+def parallel_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
+    """The METS-v0 parallel env, made from config keywords (SPEC §1), e.g. ``parallel_env(gcla=True)``."""
+    return raw_env(render_mode=render_mode, **kwargs)
+
+
+def env(render_mode: str | None = None, **kwargs: Any):
+    """The AEC form (PettingZoo's ``parallel_to_aec``), for tools that want one."""
+    from pettingzoo.utils.conversions import parallel_to_aec
+
+    return parallel_to_aec(parallel_env(render_mode=render_mode, **kwargs))
+
+

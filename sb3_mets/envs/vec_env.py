@@ -1,0 +1,123 @@
+"""The SB3 bridge: METS-v0 as a parameter-shared SB3 VecEnv, one slot per UAV, built with SuperSuit.
+
+SuperSuit 3.11's SB3 wrapper has two faults that :class:`SuperSuitVecEnv` repairs:
+
+- it has no ``seed()``, so ``PPO(..., seed=s)`` (which calls ``env.seed(s)``) and ``reset(seed=...)`` raise
+  AttributeError; here ``seed(s)`` makes the next reset give copy i the seed ``s + i``, as SB3's own
+  VecEnvs do;
+- it reports the time-limit end as a plain ``done``; here a truncated (not terminated) slot gets
+  ``info["TimeLimit.truncated"] = True`` beside ``terminal_observation``, so SB3 bootstraps its value.
+"""
+
+from __future__ import annotations
+
+import os
+from typing import Any
+
+import numpy as np
+import supersuit as ss
+from stable_baselines3.common.vec_env import VecMonitor
+from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+from sb3_mets.envs.config import METSConfig
+from sb3_mets.envs.core import METRIC_KEYS
+from sb3_mets.envs.mets_v0 import METSParallelEnv
+
+__all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor"]
+
+
+class SuperSuitVecEnv(SB3VecEnvWrapper):
+    """SuperSuit's SB3 VecEnv with a working ``seed()`` and truncation reported as SB3 expects."""
+
+    def __init__(self, venv) -> None:
+        super().__init__(venv)
+        self._pending_seed: int | None = None
+        self._seeds = [None] * self.num_envs
+        self._options = [{} for _ in range(self.num_envs)]
+
+    def seed(self, seed: int | None = None):
+        """Seed the next reset: env copy i gets ``seed + i`` (its UAV slots share it)."""
+        self._pending_seed = None if seed is None else int(seed)
+        return [seed] * self.num_envs
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.seed(seed)
+        seed, self._pending_seed = self._pending_seed, None
+        observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+        return observations
+
+    def step_wait(self):
+        observations, rewards, terminations, truncations, infos = self.venv.step_wait()
+        terminations = np.asarray(terminations, dtype=bool)
+        truncations = np.asarray(truncations, dtype=bool)
+        dones = terminations | truncations
+        for i in np.flatnonzero(dones):
+            infos[i]["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
+        return observations, rewards, dones, infos
+
+    def get_attr(self, attr_name: str, indices=None) -> list[Any]:
+        if attr_name == "render_mode":
+            return [self.render_mode] * self.num_envs
+        values = [getattr(venv.par_env, attr_name) for venv in self.venv.vec_envs for _ in range(venv.num_envs)]
+        return values if indices is None else [values[i] for i in np.atleast_1d(indices)]
+
+
+class METSVecMonitor(VecMonitor):
+    """SB3's VecMonitor with the METS episode metrics (SPEC §4) in every ``info["episode"]``.
+
+    Each UAV slot gets the ``episode`` info (``r`` is the shared team return), so SB3's logger and tools work
+    unchanged; the monitor CSV gets one row per env copy's episode, not one per UAV.
+    """
+
+    def __init__(self, venv, n_agents: int, filename: str | None = None) -> None:
+        super().__init__(venv, filename=filename, info_keywords=METRIC_KEYS)
+        self.n_agents = n_agents
+        self._writer, self.results_writer = self.results_writer, None
+
+    def step_wait(self):
+        obs, rewards, dones, infos = super().step_wait()
+        if self._writer is not None:
+            for i in np.flatnonzero(dones[:: self.n_agents]) * self.n_agents:
+                self._writer.write_row(infos[i]["episode"])
+        return obs, rewards, dones, infos
+
+    def close(self) -> None:
+        if self._writer is not None:
+            self._writer.close()
+        return super().close()
+
+
+def make_vec_env(
+    n_copies: int = 1,
+    seed: int | None = None,
+    monitor: bool = True,
+    monitor_dir: str | None = None,
+    config: METSConfig | None = None,
+    **kwargs: Any,
+):
+    """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v0 envs: ``n_copies * n_uavs`` slots, the UAVs of a
+    copy in consecutive slots (SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``).
+
+    :param n_copies: env copies
+    :param seed: seed of the first reset (copy i gets ``seed + i``); ``None`` for fresh entropy
+    :param monitor: wrap in :class:`METSVecMonitor` (``episode`` infos with the METS metrics)
+    :param monitor_dir: folder for the monitor CSV (``monitor.csv``), or None for none
+    :param config: a :class:`METSConfig`, or give its values as keyword arguments
+    """
+    if not isinstance(n_copies, (int, np.integer)) or n_copies < 1:
+        raise ValueError(f"n_copies={n_copies!r} is invalid; allowed: an integer >= 1.")
+    par_env = METSParallelEnv(config=config, **kwargs) if config is not None else METSParallelEnv(**kwargs)
+    venv = ss.pettingzoo_env_to_vec_env_v1(par_env)
+    venv = ss.concat_vec_envs_v1(venv, int(n_copies), num_cpus=0, base_class="gymnasium")
+    venv = SuperSuitVecEnv(venv)
+    if monitor:
+        filename = None
+        if monitor_dir is not None:
+            os.makedirs(monitor_dir, exist_ok=True)
+            filename = os.path.join(monitor_dir, "monitor.csv")
+        venv = METSVecMonitor(venv, n_agents=par_env.config.n_uavs, filename=filename)
+    if seed is not None:
+        venv.seed(seed)
+    venv.mets_config = par_env.config
+    return venv
