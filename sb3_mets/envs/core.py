@@ -117,7 +117,7 @@ class METSCore:
         self._row_offset = (np.arange(B) * (C + 1))[:, None, None]
         self._zeros_int = np.zeros(B, dtype=np.int64)
         p = cfg.sensor_p
-        self._lr_pos, self._lr_neg = (p / (1 - p), (1 - p) / p) if 0 < p < 1 else (np.nan, np.nan)
+        self._lr_pos, self._lr_neg = (p / (1 - p), (1 - p) / p) if 1e-9 < p < 1 - 1e-9 else (np.nan, np.nan)
         w1, w2, w3 = cfg.reward_weights
         self._reward_coef = (w1 * cfg.r_first, w1 * cfg.r_again, w2, w3 * cfg.r_collision)
         inv = 1.0 / np.array([max(nx - 1, 1), max(ny - 1, 1)] * U, dtype=np.float64)
@@ -140,7 +140,8 @@ class METSCore:
         self.above = np.zeros((B, C + 1), dtype=bool)
         self.target_at = np.full((B, C + 1), -1, dtype=np.int64)  # which target stands in a cell (-1: none)
         self.report_prob = np.full((B, C + 1), 1.0 - cfg.sensor_p)  # P(scan says "target") per cell
-        self._degenerate_sensor = cfg.sensor_p in (0.0, 1.0)
+        # near p = 0 or 1 the likelihood ratio over/underflows: use the guarded form of Eq. 2 there
+        self._degenerate_sensor = not 1e-9 < cfg.sensor_p < 1.0 - 1e-9
         self.uav_xy = np.zeros((B, U, 2), dtype=np.int64)
         self.uav_cell = np.zeros((B, U), dtype=np.int64)
         self.target_xy = np.zeros((B, T, 2), dtype=np.int64)
@@ -341,7 +342,7 @@ class METSCore:
         z = draws[:, : self.n_uavs * D].reshape(cells.shape) < self._report_flat[cells]
         lo, hi = self._clip
         bflat = self._belief_flat
-        if self._degenerate_sensor:  # p in {0, 1}: an impossible report leaves b as it is
+        if self._degenerate_sensor:  # p at 0 or 1: an impossible report leaves b as it is
             ps = np.where(z, cfg.sensor_p, 1.0 - cfg.sensor_p)
             for u in range(self.n_uavs):
                 idx = cells[:, u]

@@ -44,6 +44,9 @@ class SuperSuitVecEnv(SB3VecEnvWrapper):
         if seed is not None:
             self.seed(seed)
         seed, self._pending_seed = self._pending_seed, None
+        if options is None and any(self._options):
+            options = self._options[0]
+        self._options = [{} for _ in range(self.num_envs)]
         observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
         return observations
 
@@ -74,6 +77,14 @@ class METSVecMonitor(VecMonitor):
         super().__init__(venv, filename=filename, info_keywords=METRIC_KEYS)
         self.n_agents = n_agents
         self._writer, self.results_writer = self.results_writer, None
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        """SB3's reset, also taking ``seed`` (copy i gets ``seed + i``) as Gymnasium-style callers pass it."""
+        if seed is not None:
+            self.venv.seed(seed)
+        if options is not None:
+            self.venv.set_options(options)
+        return super().reset()
 
     def step_wait(self):
         obs, rewards, dones, infos = super().step_wait()
