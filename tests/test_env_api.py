@@ -120,8 +120,15 @@ def test_render_human_and_none(monkeypatch):
 
 
 def test_views_are_read_only(default_env):
-    for view in (default_env.belief_map, default_env.uav_cells, default_env.target_cells, default_env.target_states,
-                 default_env.known_obstacles, default_env.true_obstacles, default_env.scanned_mask):
+    for view in (
+        default_env.belief_map,
+        default_env.uav_cells,
+        default_env.target_cells,
+        default_env.target_states,
+        default_env.known_obstacles,
+        default_env.true_obstacles,
+        default_env.scanned_mask,
+    ):
         with pytest.raises(ValueError):
             view.flat[0] = 0
     assert default_env.step_count == 0

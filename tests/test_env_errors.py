@@ -76,8 +76,9 @@ def test_config_round_trip_and_lists():
 
 def _state(env):
     c = env.core
-    return [a.copy() for a in (c.belief, c.uav_xy, c.target_xy, c.target_state, c.scanned, c.known_obstacles, c.t,
-                                c.ep_reward)] + [c.rngs[0].bit_generator.state["state"]["state"]]
+    return [
+        a.copy() for a in (c.belief, c.uav_xy, c.target_xy, c.target_state, c.scanned, c.known_obstacles, c.t, c.ep_reward)
+    ] + [c.rngs[0].bit_generator.state["state"]["state"]]
 
 
 BAD_ACTIONS = [

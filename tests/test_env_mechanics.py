@@ -25,8 +25,12 @@ def bayes(b: float, z: bool, p: float = 0.9) -> float:
 # ---------------------------------------------------------------------------- Eq. 2, the clip, Eq. 8
 def test_eq2_positive_and_negative_reports():
     env, draws = crafted(uavs=[(10, 10)], targets=[(11, 10)])
-    draws.push({disc_index(env, 0, (11, 10), (10, 10)): 0.0,  # target cell: positive (0.0 < p)
-                disc_index(env, 0, (10, 12), (10, 10)): 0.05})  # empty cell: a false positive (0.05 < 1 - p)
+    draws.push(
+        {
+            disc_index(env, 0, (11, 10), (10, 10)): 0.0,  # target cell: positive (0.0 < p)
+            disc_index(env, 0, (10, 12), (10, 10)): 0.05,
+        }
+    )  # empty cell: a false positive (0.05 < 1 - p)
     act(env, STAY)
     b = env.belief_map
     assert b[11, 10] == pytest.approx(0.9)  # 0.9 * 0.5 / (0.9 * 0.5 + 0.1 * 0.5)
@@ -88,8 +92,9 @@ def test_eq13_eq10_information_reward():
 
 
 def test_eq10_weights_and_event_rewards():
-    env, draws = crafted(uavs=[(10, 10), (10, 10)], targets=[(11, 10)], reward_weights=(2.0, 0.5, 3.0),
-                         r_first=7.0, escape_move_prob=0.0)
+    env, draws = crafted(
+        uavs=[(10, 10), (10, 10)], targets=[(11, 10)], reward_weights=(2.0, 0.5, 3.0), r_first=7.0, escape_move_prob=0.0
+    )
     cell = (11, 10)
     draws.push({disc_index(env, 0, cell, (10, 10)): 0.0, disc_index(env, 1, cell, (10, 10)): 0.0})
     _, rewards, _, _, _ = act(env, STAY, STAY)
@@ -101,8 +106,16 @@ def test_eq10_weights_and_event_rewards():
 # ---------------------------------------------------------------------------- Eq. 4 border clipping
 @pytest.mark.parametrize(
     "start, move, end",
-    [((0, 0), 0, (0, 1)), ((0, 0), 3, (0, 0)), ((0, 0), 5, (1, 0)), ((19, 19), 2, (19, 19)),
-     ((19, 19), 5, (19, 18)), ((5, 5), 0, (4, 6)), ((5, 5), 4, (5, 4)), ((5, 5), 8, (5, 5))],
+    [
+        ((0, 0), 0, (0, 1)),
+        ((0, 0), 3, (0, 0)),
+        ((0, 0), 5, (1, 0)),
+        ((19, 19), 2, (19, 19)),
+        ((19, 19), 5, (19, 18)),
+        ((5, 5), 0, (4, 6)),
+        ((5, 5), 4, (5, 4)),
+        ((5, 5), 8, (5, 5)),
+    ],
 )
 def test_eq4_moves_clipped_at_border(start, move, end):
     env, _ = crafted(uavs=[start], targets=[(10, 10)])
@@ -200,8 +213,13 @@ def test_concealment_while_escaping():
 
 # ---------------------------------------------------------------------------- events
 def _first_search(env, draws, cell, at):
-    draws.push({disc_index(env, 0, cell, at): 0.0, disc_index(env, 1, cell, at): 0.0,
-                env.core.disc_size * 2 + env.core.n_targets: 7 / 8 + 0.01})  # flee right
+    draws.push(
+        {
+            disc_index(env, 0, cell, at): 0.0,
+            disc_index(env, 1, cell, at): 0.0,
+            env.core.disc_size * 2 + env.core.n_targets: 7 / 8 + 0.01,
+        }
+    )  # flee right
     return act(env, STAY, STAY)
 
 

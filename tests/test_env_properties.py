@@ -13,20 +13,37 @@ from sb3_mets.envs import METSConfig, mets_v0
 def configs(draw):
     nx, ny = draw(st.integers(3, 12)), draw(st.integers(3, 12))
     base = (draw(st.integers(0, nx - 1)), draw(st.integers(0, ny - 1)))
-    free = nx * ny - (min(base[0] + 1, nx - 1) - max(base[0] - 1, 0) + 1) * (min(base[1] + 1, ny - 1) - max(base[1] - 1, 0) + 1)
+    free = nx * ny - (min(base[0] + 1, nx - 1) - max(base[0] - 1, 0) + 1) * (
+        min(base[1] + 1, ny - 1) - max(base[1] - 1, 0) + 1
+    )
     n_targets = draw(st.integers(0, free))
     n_obstacles = draw(st.integers(0, free - n_targets))
     lo = draw(st.floats(0.0, 0.4))
     hi = draw(st.floats(0.6, 1.0))
     prob = st.floats(0.0, 1.0)
     return METSConfig(
-        grid_size=(nx, ny), base=base, n_uavs=draw(st.integers(1, 4)), n_targets=n_targets, n_obstacles=n_obstacles,
-        max_steps=draw(st.integers(1, 25)), detect_radius=draw(st.floats(0.0, 3.0)),
-        obstacle_radius=draw(st.integers(0, 4)), target_alert_radius=draw(st.floats(0.0, 3.0)),
-        escape_cells=draw(st.integers(0, 5)), escape_attempts=draw(st.integers(0, 3)), escape_move_prob=draw(prob),
-        escape_detect_prob=draw(prob), sensor_p=draw(prob), prior=draw(st.floats(lo, hi)), p_max=draw(prob),
-        belief_clip=(lo, hi), confirm_threshold=draw(prob), d_safe=draw(st.floats(0.0, 2.5)),
-        gcla=draw(st.booleans()), ascent_rate=draw(st.floats(0.0, 2.0)), ascent_steps=draw(st.integers(0, 12)),
+        grid_size=(nx, ny),
+        base=base,
+        n_uavs=draw(st.integers(1, 4)),
+        n_targets=n_targets,
+        n_obstacles=n_obstacles,
+        max_steps=draw(st.integers(1, 25)),
+        detect_radius=draw(st.floats(0.0, 3.0)),
+        obstacle_radius=draw(st.integers(0, 4)),
+        target_alert_radius=draw(st.floats(0.0, 3.0)),
+        escape_cells=draw(st.integers(0, 5)),
+        escape_attempts=draw(st.integers(0, 3)),
+        escape_move_prob=draw(prob),
+        escape_detect_prob=draw(prob),
+        sensor_p=draw(prob),
+        prior=draw(st.floats(lo, hi)),
+        p_max=draw(prob),
+        belief_clip=(lo, hi),
+        confirm_threshold=draw(prob),
+        d_safe=draw(st.floats(0.0, 2.5)),
+        gcla=draw(st.booleans()),
+        ascent_rate=draw(st.floats(0.0, 2.0)),
+        ascent_steps=draw(st.integers(0, 12)),
         obs_type=draw(st.sampled_from(["flat", "dict"])),
     )
 

@@ -78,9 +78,7 @@ class METSConfig:
         """Build a config, rejecting unknown keys with the list of known ones."""
         unknown = sorted(set(kwargs) - set(cls.keys()))
         if unknown:
-            raise ValueError(
-                f"Unknown METS config key(s) {unknown}. Allowed keys: {', '.join(cls.keys())}."
-            )
+            raise ValueError(f"Unknown METS config key(s) {unknown}. Allowed keys: {', '.join(cls.keys())}.")
         return cls(**kwargs)
 
     def replace(self, **changes: Any) -> METSConfig:

@@ -173,8 +173,16 @@ class METSCore:
         self.rngs = [np.random.default_rng() for _ in range(B)]
         self._make_views()
 
-    _VIEWS = ("_belief_flat", "_entropy_flat", "_true_obs_flat", "_known_flat", "_collide_flat", "_scanned_flat",
-              "_scanned_now_flat", "_report_flat")
+    _VIEWS = (
+        "_belief_flat",
+        "_entropy_flat",
+        "_true_obs_flat",
+        "_known_flat",
+        "_collide_flat",
+        "_scanned_flat",
+        "_scanned_now_flat",
+        "_report_flat",
+    )
 
     def _make_views(self) -> None:
         """Flat views of the per-cell arrays (see step()); rebuilt after unpickling, which would split them."""

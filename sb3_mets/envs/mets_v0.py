@@ -9,7 +9,7 @@ The env is a view of a one-copy :class:`~sb3_mets.envs.core.METSCore`; every mec
 
 from __future__ import annotations
 
-import functools
+import warnings
 from typing import Any
 
 import numpy as np
@@ -65,12 +65,10 @@ class METSParallelEnv(ParallelEnv):
         self._renderer = None
         self._seeded = False
 
-    # ------------------------------------------------------------------ spaces
-    @functools.lru_cache(maxsize=None)
+    # ------------------------------------------------------------------ spaces (the same object every call)
     def observation_space(self, agent: str) -> spaces.Space:
         return self._obs_space
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Space:
         return self._act_space
 
@@ -91,9 +89,7 @@ class METSParallelEnv(ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         unknown = [a for a in actions if a not in self.agent_name_mapping]
         if missing or unknown:
-            raise ValueError(
-                f"actions must have one entry per agent {self.agents}; missing {missing}, unknown {unknown}."
-            )
+            raise ValueError(f"actions must have one entry per agent {self.agents}; missing {missing}, unknown {unknown}.")
         try:
             batch = np.array([[actions[a] for a in self.possible_agents]])
         except (TypeError, ValueError) as err:
@@ -135,9 +131,9 @@ class METSParallelEnv(ParallelEnv):
 
     def render(self):
         if self.render_mode is None:
-            import warnings
-
-            warnings.warn("render() called without a render_mode; make the env with render_mode='rgb_array' or 'human'.")
+            warnings.warn(
+                "render() called without a render_mode; make the env with render_mode='rgb_array' or 'human'.", stacklevel=2
+            )
             return None
         from sb3_mets.envs.rendering import METSRenderer
 
@@ -221,5 +217,3 @@ def env(render_mode: str | None = None, **kwargs: Any):
     from pettingzoo.utils.conversions import parallel_to_aec
 
     return parallel_to_aec(parallel_env(render_mode=render_mode, **kwargs))
-
-

@@ -41,7 +41,9 @@ class METSRenderer:
         ax = fig.add_axes((0.06, 0.06, 0.68, 0.8))
         belief = core.grid(core.belief)[i]
         # belief shading: white = prior (unknown), blue = no target, red = target likely; y ("up") upward
-        ax.imshow(belief.T, origin="lower", cmap="RdBu_r", vmin=0.0, vmax=1.0, alpha=0.55, extent=(-0.5, nx - 0.5, -0.5, ny - 0.5))
+        ax.imshow(
+            belief.T, origin="lower", cmap="RdBu_r", vmin=0.0, vmax=1.0, alpha=0.55, extent=(-0.5, nx - 0.5, -0.5, ny - 0.5)
+        )
         ax.set_xlim(-0.5, nx - 0.5)
         ax.set_ylim(-0.5, ny - 0.5)
         ax.set_xticks(np.arange(-0.5, nx, 1), minor=True)
@@ -75,7 +77,9 @@ class METSRenderer:
             (escaping, "orange", "target (escaping)"),
         ):
             if mask.any():
-                ax.scatter(txy[mask, 0], txy[mask, 1], marker="*", s=160, c=colour, edgecolors="k", linewidths=0.5, label=label)
+                ax.scatter(
+                    txy[mask, 0], txy[mask, 1], marker="*", s=160, c=colour, edgecolors="k", linewidths=0.5, label=label
+                )
         # UAVs and their trails
         if history:
             upaths = np.stack([h[0] for h in history])  # (steps, U, 2)
@@ -85,8 +89,16 @@ class METSRenderer:
         uxy = core.uav_xy[i]
         for u in range(uxy.shape[0]):
             colour = _UAV_COLOURS[u % len(_UAV_COLOURS)]
-            ax.scatter(uxy[u, 0], uxy[u, 1], marker="^", s=110, c=colour, edgecolors="white", linewidths=0.6,
-                       label="UAV" if u == 0 else None)
+            ax.scatter(
+                uxy[u, 0],
+                uxy[u, 1],
+                marker="^",
+                s=110,
+                c=colour,
+                edgecolors="white",
+                linewidths=0.6,
+                label="UAV" if u == 0 else None,
+            )
         m = core.metrics(i)
         fig.suptitle(
             f"step {m['length']}/{cfg.max_steps}   reward {m['episode_reward']:.1f}   coverage {m['coverage_rate']:.2f}\n"

@@ -1,0 +1,13 @@
+"""One random episode on METS-v0 with the PettingZoo API; prints the metrics, saves a picture."""
+
+import matplotlib.image
+
+from sb3_mets.envs import mets_v0
+
+env = mets_v0.parallel_env(render_mode="rgb_array")
+obs, infos = env.reset(seed=42)
+while env.agents:
+    actions = {agent: env.action_space(agent).sample() for agent in env.agents}
+    obs, rewards, terminations, truncations, infos = env.step(actions)
+print(infos["uav_0"])
+matplotlib.image.imsave("random_rollout.png", env.render())

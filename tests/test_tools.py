@@ -1,0 +1,63 @@
+"""The demo and benchmark entry points, run as a user runs them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+
+from sb3_mets.envs import METRIC_KEYS
+
+
+def _run(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_demo_prints_metrics_and_writes_picture(tmp_path):
+    out = tmp_path / "demo"
+    proc = _run("sb3_mets.demo", "--episodes", "2", "--seed", "3", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    for key in METRIC_KEYS:
+        assert key in proc.stdout
+    import matplotlib.image
+
+    img = matplotlib.image.imread(out / "final_state.png")
+    assert img.ndim == 3 and img.shape[0] > 200
+    with open(out / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 2 and float(rows[0]["coverage_rate"]) > 0.3  # greedy covers much of the map
+
+
+def test_demo_is_reproducible_and_planner_beats_random(tmp_path):
+    from sb3_mets.demo import run
+
+    a = run("greedy_entropy", 3, 11, str(tmp_path / "a"), {})
+    b = run("greedy_entropy", 3, 11, str(tmp_path / "b"), {})
+    r = run("random", 3, 11, str(tmp_path / "r"), {})
+    assert a == b
+    assert np.mean([m["coverage_rate"] for m in a]) > np.mean([m["coverage_rate"] for m in r]) + 0.3
+    assert np.mean([m["collisions"] for m in a]) < np.mean([m["collisions"] for m in r])
+
+
+def test_demo_bad_scenario_value_is_a_clear_error(tmp_path):
+    proc = _run("sb3_mets.demo", "--episodes", "1", "--out", str(tmp_path), "--env-kwargs", "sensor_p:1.5")
+    assert proc.returncode == 2
+    assert "sensor_p=1.5 is invalid" in proc.stderr and "Traceback" not in proc.stderr
+    proc = _run("sb3_mets.demo", "--episodes", "1", "--out", str(tmp_path), "--env-kwargs", "n_uavs")
+    assert proc.returncode == 2 and "key:value" in proc.stderr
+
+
+def test_benchmark_env_prints_and_writes_json(tmp_path):
+    path = tmp_path / "bench.json"
+    proc = _run("sb3_mets.benchmark", "env", "--seconds", "0.05", "--repeats", "2", "--json", str(path))
+    assert proc.returncode == 0, proc.stderr
+    assert "agent-steps/s" in proc.stdout and "cores" in proc.stdout and "supersuit" in proc.stdout
+    data = json.loads(path.read_text())
+    rows = data["results"]
+    assert [(r["path"], r["copies"]) for r in rows] == [("pettingzoo", 1), ("supersuit", 1), ("supersuit", 16)]
+    assert all(r["agent_steps_per_s"] > 0 and len(r["repeats"]) == 2 for r in rows)
+    assert data["machine"]["cpu_count"] == os.cpu_count()
