@@ -106,9 +106,8 @@ class METSCore:
         self._others = np.array([[j for j in range(U) if j != i] for i in range(U)], dtype=np.intp).reshape(U, U - 1)
         self._base_cell = cfg.base[0] * ny + cfg.base[1]
         bx, by = cfg.base
-        xs, ys = np.divmod(np.arange(C), ny)
-        self._placeable = np.flatnonzero((np.abs(xs - bx) > 1) | (np.abs(ys - by) > 1))
         xs_all, ys_all = np.divmod(np.arange(C), ny)
+        self._placeable = np.flatnonzero((np.abs(xs_all - bx) > 1) | (np.abs(ys_all - by) > 1))
         self._cell_xy = np.stack([xs_all, ys_all], axis=1).astype(np.int64)
         # next cell for every (cell, action), clipped at the border (Eq. 4)
         mx = np.clip(xs_all[:, None] + ACTION_DELTAS[None, :, 0], 0, nx - 1)
@@ -456,7 +455,6 @@ class METSCore:
         cfg, T = self.config, self.n_targets
         if T == 0:
             return
-        rows = self._rows
         near_uav = np.zeros(self.n_copies * (self.n_cells + 1), dtype=bool)  # cells within n_t of a UAV
         near_uav[self._alert_table[self.uav_cell] + self._row_offset] = True
         alerted = near_uav[self.target_cell + self._row_offset[:, 0]]
@@ -474,7 +472,7 @@ class METSCore:
         old_cells = self.target_cell.copy()
         movers = esc & self.escape_moving & (self.escape_left > 0)
         for j in np.flatnonzero(movers.any(axis=0)):  # one target at a time: targets block each other
-            rows = np.flatnonzero(movers[:, j])
+            rows = np.flatnonzero(movers[:, j])  # the copies where target j moves
             new = self.target_xy[rows, j] + self.escape_dir[rows, j]
             inside = (new[:, 0] >= 0) & (new[:, 0] < self.nx) & (new[:, 1] >= 0) & (new[:, 1] < self.ny)
             ncell = np.where(inside, new[:, 0] * self.ny + new[:, 1], self.n_cells)
@@ -491,8 +489,8 @@ class METSCore:
         self.escape_left[esc] = np.maximum(self.escape_left[esc] - 1, 0)
         self.target_state[esc & (self.escape_left == 0)] = STATIONARY
         # the report probabilities follow the targets (old cells first: a target may move into one)
-        self.report_prob[rows, old_cells] = 1.0 - cfg.sensor_p
-        self.report_prob[rows, self.target_cell] = np.where(
+        self.report_prob[self._rows, old_cells] = 1.0 - cfg.sensor_p
+        self.report_prob[self._rows, self.target_cell] = np.where(
             self.target_state == ESCAPING, cfg.escape_detect_prob, cfg.sensor_p
         )
 
