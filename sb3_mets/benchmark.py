@@ -1,9 +1,12 @@
-"""Benchmarks: ``python -m sb3_mets.benchmark env [--json out.json]``.
+"""Benchmarks: ``python -m sb3_mets.benchmark env|train|latency|all [--json out.json]``.
 
 ``env``: agent-steps per second of random rollouts on the default METS-v0 scenario, for the PettingZoo env
-alone and through the SuperSuit VecEnv with 1 and 16 copies. Each figure is the median of ``--repeats``
-timed runs of at least ``--seconds`` each, pinned to ``--cores`` CPU cores (1 by default), printed beside
-the machine's core count and the library versions. ``all`` runs every benchmark there is.
+alone and through the SuperSuit VecEnv with 1 and 16 copies (1 core).
+``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
+zoo config, collection and updates together (2 cores).
+``latency``: decision time per UAV of a saved and loaded MAPPO actor, observation in, action out, for 3 to 10
+UAVs and growing maps (the paper's Fig. 11), one UAV deciding alone (1 core).
+Each figure is the median of ``--repeats`` timed runs, printed beside the core count and library versions.
 """
 
 from __future__ import annotations
@@ -24,9 +27,8 @@ from sb3_mets.common.cli import StoreDict
 
 
 def _pin(cores: int) -> str:
-    os.environ.setdefault("OMP_NUM_THREADS", str(cores))
     try:
-        available = sorted(os.sched_getaffinity(0))
+        available = sorted(range(os.cpu_count() or 1))
         os.sched_setaffinity(0, set(available[:cores]))
         return f"pinned to core(s) {sorted(os.sched_getaffinity(0))}"
     except (AttributeError, OSError):
@@ -136,7 +138,107 @@ def _print_row(row: dict[str, Any]) -> None:
     )
 
 
-BENCHMARKS = {"env": run_env_benchmarks}
+def _zoo_hyperparams(algo: str) -> dict[str, Any]:
+    import yaml
+
+    from sb3_mets.exp_manager import default_config_path
+
+    with open(default_config_path(algo)) as f:
+        hp = dict(yaml.safe_load(f)["METS-v0"])
+    for key in ("n_timesteps",):
+        hp.pop(key, None)
+    if isinstance(hp.get("policy_kwargs"), str):
+        hp["policy_kwargs"] = eval(hp["policy_kwargs"])  # the Zoo's convention for policy_kwargs strings
+    return hp
+
+
+def bench_train(algo: str, repeats: int, rollouts: int = 2) -> tuple[float, list[float]]:
+    """Agent-steps/s of ``learn()`` with the default zoo config, over ``rollouts`` rollouts per repeat."""
+    from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
+    from sb3_mets.envs import make_vec_env
+
+    hp = _zoo_hyperparams(algo)
+    n_envs = hp.pop("n_envs", 1)
+    env_kwargs = {**(hp.pop("env_kwargs", None) or {}), **{k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}}
+    hp.pop("policy", None)
+    rates = []
+    for r in range(repeats + 1):  # the first run warms up
+        venv = make_vec_env(n_envs, seed=r, **env_kwargs)
+        model = ALGOS[algo]("MAPPOPolicy", venv, seed=r, **hp)
+        steps = rollouts * model.n_steps * venv.num_envs
+        t0 = time.perf_counter()
+        model.learn(steps)
+        dt = time.perf_counter() - t0
+        venv.close()
+        if r:
+            rates.append(model.num_timesteps / dt)
+    return statistics.median(rates), rates
+
+
+def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("mappo", "ets_mappo")) -> list[dict]:
+    rows = []
+    for algo in algos:
+        median, rates = bench_train(algo, repeats)
+        rows.append(
+            {
+                "benchmark": "train",
+                "path": algo,
+                "copies": _zoo_hyperparams(algo).get("n_envs", 1),
+                "agent_steps_per_s": median,
+                "repeats": rates,
+            }
+        )
+        _print_row(rows[-1])
+    return rows
+
+
+def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str) -> float:
+    """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, loaded model."""
+    import os
+
+    import torch as th
+
+    from sb3_mets.envs import make_vec_env
+    from sb3_mets.mappo import ETSMAPPO
+
+    venv = make_vec_env(1, seed=0, obs_type="dict", gcla=True, n_uavs=n_uavs, grid_size=(grid, grid))
+    path = os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.zip")
+    ETSMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(path)
+    model = ETSMAPPO.load(path, device="cpu")
+    obs = venv.reset()
+    one = {"obs": obs["obs"][0], "state": obs["state"][0]}  # one UAV's observation
+    times = []
+    with th.inference_mode():
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            model.predict(one, deterministic=True)
+            times.append(time.perf_counter() - t0)
+    venv.close()
+    return statistics.median(times)
+
+
+def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
+    import tempfile
+
+    rows = []
+    cases = [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]
+    with tempfile.TemporaryDirectory() as tmpdir:
+        for n_uavs, grid in cases:
+            per = [bench_latency(n_uavs, grid, 300, tmpdir) for _ in range(repeats)]
+            row = {
+                "benchmark": "latency",
+                "n_uavs": n_uavs,
+                "grid": grid,
+                "ms_per_uav": 1e3 * statistics.median(per),
+                "repeats_ms": [1e3 * p for p in per],
+            }
+            rows.append(row)
+            print(f"  {n_uavs:2d} UAVs  {grid}x{grid} grid   {row['ms_per_uav']:.3f} ms per UAV decision", flush=True)
+    return rows
+
+
+BENCHMARKS = {"env": run_env_benchmarks, "train": run_train_benchmarks, "latency": run_latency_benchmarks}
+CORES = {"env": 1, "train": 2, "latency": 1}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -145,21 +247,38 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per figure (the median is reported)")
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum length of one timed run")
-    parser.add_argument("--cores", type=int, default=1, help="CPU cores to pin the benchmark to")
+    parser.add_argument(
+        "--cores", type=int, default=None, help="CPU cores to pin to (default: 1 for env and latency, 2 for train)"
+    )
+    parser.add_argument("--algo", nargs="*", default=None, help="train: algorithms to time (default mappo ets_mappo)")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
     args = parser.parse_args(argv)
-    if args.repeats < 1 or args.seconds <= 0 or args.cores < 1:
+    if args.repeats < 1 or args.seconds <= 0 or (args.cores is not None and args.cores < 1):
         parser.error("--repeats and --cores must be >= 1 and --seconds > 0.")
-    pinned = _pin(args.cores)
+    from sb3_mets.algos import ALGOS
+
+    for algo in args.algo or []:
+        if algo not in ALGOS:
+            parser.error(f"--algo {algo!r} is unknown; allowed: {', '.join(sorted(ALGOS))}.")
     info = machine_info()
-    print(f"machine: {info['cpu_count']} cores ({info['processor']}), {pinned}")
+    print(f"machine: {info['cpu_count']} cores ({info['processor']})")
     print("versions: " + ", ".join(f"{k} {v}" for k, v in info.items() if k not in ("cpu_count", "processor")))
-    print(f"scenario: METS-v0 {args.env_kwargs or '(defaults)'}; median of {args.repeats} runs of >= {args.seconds} s\n")
+    print(f"scenario: METS-v0 {args.env_kwargs or '(defaults)'}; median of {args.repeats} runs\n")
     rows: list[dict[str, Any]] = []
+    pins = {}
     for name, bench in BENCHMARKS.items():
         if args.which in (name, "all"):
-            print(f"[{name}]")
-            rows += bench(args.env_kwargs, args.seconds, args.repeats)
+            import torch
+
+            cores = args.cores or CORES[name]
+            pins[name] = _pin(cores)
+            torch.set_num_threads(cores)
+            print(f"[{name}] {pins[name]}, {cores} torch thread(s)")
+            if name == "train" and args.algo:
+                rows += run_train_benchmarks(args.env_kwargs, args.seconds, args.repeats, tuple(args.algo))
+            else:
+                rows += bench(args.env_kwargs, args.seconds, args.repeats)
+    pinned = pins
     if args.json:
         with open(args.json, "w") as f:
             json.dump({"machine": info, "pinned": pinned, "env_kwargs": args.env_kwargs, "results": rows}, f, indent=2)

@@ -371,3 +371,15 @@ def test_reset_scans_nothing_and_knows_base_window():
     assert len(set(tc)) == 10 and env.true_obstacles.sum() == 15
     assert all(max(x, y) > 1 and not env.true_obstacles[x, y] for x, y in tc)
     assert not env.true_obstacles[:2, :2].any()
+
+
+def test_agent_id_option_appends_one_hot():
+    from sb3_mets.envs import mets_v0
+
+    env = mets_v0.parallel_env(agent_id=True)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space("uav_0").shape == (490,)
+    assert obs["uav_0"][-3:].tolist() == [1, 0, 0] and obs["uav_2"][-3:].tolist() == [0, 0, 1]
+    # all at the base: without the id the three observations are identical, so a deterministic shared
+    # policy could not split the team
+    assert np.array_equal(obs["uav_0"][:487], obs["uav_1"][:487])

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
-from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+from stable_baselines3.common.vec_env import sync_envs_normalization
 
 from sb3_mets.envs.core import METRIC_KEYS
 
-__all__ = ["METSMetricsCallback"]
+__all__ = ["METSMetricsCallback", "METSEvalCallback"]
 
 _LOGGED = tuple(k for k in METRIC_KEYS if k not in ("episode_reward", "length"))  # SB3 logs r and l itself
 
@@ -38,3 +41,80 @@ class METSMetricsCallback(BaseCallback):
                 self.logger.record(f"rollout/ep_{key}_mean", float(np.mean([ep[key] for ep in buffer])))
         self.logger.record("time/env_steps", self.model.num_timesteps // self.n_uavs)
         self.logger.record("time/episodes", self.episodes)
+
+
+class METSEvalCallback(EvalCallback):
+    """SB3's EvalCallback, counting team episodes and logging the METS metrics (``eval/<metric>``).
+
+    Writes ``evaluations.npz`` as SB3 does (``timesteps``, ``results``, ``ep_lengths``) plus one array per
+    METS metric (evaluations × episodes), and keeps ``best_model.zip`` by mean episode reward.
+
+    :param n_agents: UAVs per env copy of ``eval_env``
+    :param seed: seed of every evaluation (the same layouts each time, so that evaluations compare), or None
+    Other parameters: as SB3's ``EvalCallback``.
+    """
+
+    def __init__(self, eval_env, n_agents: int, seed: int | None = None, **kwargs) -> None:
+        super().__init__(eval_env, **kwargs)
+        self.n_agents = n_agents
+        self.eval_seed = seed
+        self.evaluations_metrics: dict[str, list[list[float]]] = {k: [] for k in METRIC_KEYS}
+
+    def _on_step(self) -> bool:
+        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+            return True
+        from sb3_mets.common.evaluation import evaluate_team, summarize
+
+        if self.model.get_vec_normalize_env() is not None:
+            sync_envs_normalization(self.training_env, self.eval_env)
+        episodes = evaluate_team(
+            self.model,
+            self.eval_env,
+            self.n_eval_episodes,
+            self.n_agents,
+            deterministic=self.deterministic,
+            seed=self.eval_seed,
+        )
+        rewards = [e["episode_reward"] for e in episodes]
+        lengths = [e["length"] for e in episodes]
+        self.evaluations_timesteps.append(self.num_timesteps)
+        self.evaluations_results.append(rewards)
+        self.evaluations_length.append(lengths)
+        for k in METRIC_KEYS:
+            self.evaluations_metrics[k].append([e[k] for e in episodes])
+        if self.log_path is not None:
+            np.savez(
+                self.log_path,
+                timesteps=self.evaluations_timesteps,
+                results=self.evaluations_results,
+                ep_lengths=self.evaluations_length,
+                **{k: np.array(v) for k, v in self.evaluations_metrics.items()},
+            )
+        stats = summarize(episodes)
+        mean_reward, std_reward = stats["episode_reward"]
+        self.last_mean_reward = mean_reward
+        if self.verbose >= 1:
+            print(
+                f"Eval num_timesteps={self.num_timesteps} (env steps {self.num_timesteps // self.n_agents}), "
+                f"episode_reward={mean_reward:.2f} +/- {std_reward:.2f}, "
+                f"coverage={stats['coverage_rate'][0]:.3f}, first_searches={stats['first_searches'][0]:.2f}, "
+                f"searches_again={stats['searches_again'][0]:.2f}, collisions={stats['collisions'][0]:.2f}"
+            )
+        self.logger.record("eval/mean_reward", mean_reward)
+        self.logger.record("eval/mean_ep_length", float(np.mean(lengths)))
+        for k in METRIC_KEYS:
+            if k not in ("episode_reward", "length"):
+                self.logger.record(f"eval/{k}", stats[k][0])
+        self.logger.record("time/total_timesteps", self.num_timesteps, exclude="tensorboard")
+        self.logger.dump(self.num_timesteps)
+        if mean_reward > self.best_mean_reward:
+            if self.verbose >= 1:
+                print("New best mean reward!")
+            if self.best_model_save_path is not None:
+                self.model.save(os.path.join(self.best_model_save_path, "best_model"))
+            self.best_mean_reward = mean_reward
+            if self.callback_on_new_best is not None:
+                return self.callback_on_new_best.on_step()
+        if self.callback is not None:
+            return self._on_event()
+        return True

@@ -58,6 +58,7 @@ class METSConfig:
     ascent_steps: int = 10
     obs_type: str = "flat"
     privileged_state: bool = False
+    agent_id: bool = False
 
     def __post_init__(self) -> None:
         # Normalise sequences (YAML gives lists) to tuples so configs compare and hash alike.
@@ -106,7 +107,13 @@ class METSConfig:
     @property
     def obs_size(self) -> int:
         """Length of the flat observation (Eq. 9, Eq. 16 with GCLA)."""
-        return self.n_cells + self.lsfv_size**2 + (9 if self.gcla else 0) + 2 * self.n_uavs
+        return (
+            self.n_cells
+            + self.lsfv_size**2
+            + (9 if self.gcla else 0)
+            + 2 * self.n_uavs
+            + (self.n_uavs if self.agent_id else 0)
+        )
 
     @property
     def state_channels(self) -> int:
@@ -159,7 +166,7 @@ class METSConfig:
         for key in ("r_first", "r_again", "r_collision"):
             if not _is_real(getattr(self, key)):
                 self._fail(key, "a number")
-        for key in ("gcla", "privileged_state"):
+        for key in ("gcla", "privileged_state", "agent_id"):
             if not isinstance(getattr(self, key), bool):
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:

@@ -500,7 +500,7 @@ class METSCore:
 
         Layout: belief map P'_t (cells, x-major), LSFV D_t ((2 n_o + 1)^2, dx-major: H(b), -1 for known
         obstacles and off-map cells), [GCLA zones C_t (9, action order)], own cell scaled to [0, 1],
-        the other UAVs' cells scaled, in agent order.
+        the other UAVs' cells scaled, in agent order, [the one-hot agent index when ``agent_id``].
         """
         B, U, C = self.n_copies, self.n_uavs, self.n_cells
         W = self.window_size
@@ -513,7 +513,9 @@ class METSCore:
             out[:, :, pos : pos + 9] = (self.entropy_map[:, :C] @ self._zones)[:, None, :]
             pos += 9
         loc = self.uav_xy.reshape(B, 2 * U) * self._loc_inv
-        out[:, :, pos:] = loc[:, self._loc_index]
+        out[:, :, pos : pos + 2 * U] = loc[:, self._loc_index]
+        if self.config.agent_id:  # one-hot agent index (ours, off by default; see docs/environment.md)
+            out[:, :, pos + 2 * U :] = np.eye(U, dtype=np.float32)
         return out
 
     def shared_state(self) -> np.ndarray:

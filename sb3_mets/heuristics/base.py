@@ -26,7 +26,8 @@ def config_of(env: Any) -> METSConfig:
 
 
 class ObservationLayout:
-    """Slices of the flat observation (SPEC §3): belief map, LSFV, [GCLA zones], own cell, other cells."""
+    """Slices of the flat observation (SPEC §3): belief map, LSFV, [GCLA zones], own cell, other cells,
+    [agent id]."""
 
     def __init__(self, config: METSConfig) -> None:
         self.config = config

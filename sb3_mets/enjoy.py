@@ -1,0 +1,143 @@
+"""Fly a saved policy (or a planner) on METS-v0: episode metrics, and an animated GIF.
+
+    python -m sb3_mets.enjoy --algo ets_mappo -f logs [--exp-id N] [--load-best] [--episodes 5] [--seed 0]
+    python -m sb3_mets.enjoy --algo mappo --model path/to/model.zip --gif flight.gif
+    python -m sb3_mets.enjoy --algo greedy_entropy --no-render --episodes 20
+
+The scenario is the run's (from ``METS-v0/config.yml`` beside the model) updated by ``--env-kwargs``.
+Episode i is seeded ``seed + i``. Loading a ``.zip`` unpickles code: load only models you trust.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+from sb3_mets.common.cli import CLIError, StoreDict
+
+__all__ = ["fly", "load_policy", "main"]
+
+
+def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], seed: int = 0):
+    """(policy, env kwargs): a loaded model with its run's scenario, or a planner (``random`` seeded ``seed``)."""
+    from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS, PLANNERS
+    from sb3_mets.common.run_files import read_run_config
+    from sb3_mets.envs import METSConfig
+
+    if algo in PLANNERS:
+        config = METSConfig.from_kwargs(**env_kwargs)
+        planner = PLANNERS[algo](config, seed=seed) if algo == "random" else PLANNERS[algo](config)
+        return planner, env_kwargs
+    if algo not in ALGOS:
+        raise CLIError(f"--algo {algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")
+    if model_path is None or not os.path.isfile(model_path):
+        raise CLIError(f"No model file {model_path!r}; give --model PATH.zip or -f LOG_FOLDER.")
+    run_kwargs = dict(read_run_config(model_path).get("env_kwargs") or {})
+    METSConfig.from_kwargs(**{**run_kwargs, **env_kwargs})  # a clear error for a bad value before loading anything
+    try:
+        model = ALGOS[algo].load(model_path, device="cpu")
+    except (ValueError, KeyError, RuntimeError, EOFError, OSError) as err:
+        import zipfile
+
+        if isinstance(err, (zipfile.BadZipFile, EOFError, KeyError, OSError)) or "zip" in str(err).lower():
+            raise CLIError(f"{model_path} is not a readable {algo} model: {err}") from err
+        raise
+    # the scenario: the one saved in the model (else its run's), updated by the caller's values
+    base = getattr(model, "env_config", None) or run_kwargs
+    kwargs = {**base, **env_kwargs, **{k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}}
+    METSConfig.from_kwargs(**kwargs)
+    return model, kwargs
+
+
+def _batch(obs: dict, agents: list[str]):
+    first = obs[agents[0]]
+    if isinstance(first, dict):
+        return {k: np.stack([obs[a][k] for a in agents]) for k in first}
+    return np.stack([obs[a] for a in agents])
+
+
+def fly(
+    policy, env_kwargs: dict, episodes: int, seed: int, deterministic: bool = True, gif: str | None = None, fps: int = 5
+) -> list[dict[str, Any]]:
+    """Run ``episodes`` episodes with the PettingZoo env; frames of the first go to ``gif``."""
+    from sb3_mets.envs import mets_v0
+
+    env = mets_v0.parallel_env(render_mode="rgb_array" if gif else None, **env_kwargs)
+    results, frames = [], []
+    for ep in range(episodes):
+        obs, _ = env.reset(seed=seed + ep)
+        agents = list(env.possible_agents)
+        if gif and ep == 0:
+            frames.append(env.render())
+        while env.agents:
+            actions, _ = policy.predict(_batch(obs, agents), deterministic=deterministic)
+            obs, _, _, _, infos = env.step(dict(zip(agents, np.asarray(actions).reshape(-1).tolist())))
+            if gif and ep == 0:
+                frames.append(env.render())
+        results.append(infos[agents[0]])
+    if gif:
+        from PIL import Image
+
+        images = [Image.fromarray(f) for f in frames]
+        os.makedirs(os.path.dirname(os.path.abspath(gif)), exist_ok=True)
+        images[0].save(gif, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
+    env.close()
+    return results
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sb3_mets.common.evaluation import summarize
+    from sb3_mets.common.run_files import find_model
+    from sb3_mets.envs import METRIC_KEYS
+
+    parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
+    parser.add_argument("--algo", default="ets_mappo", help="algorithm of the model, or a planner")
+    parser.add_argument("--env", default="METS-v0", help="env id")
+    parser.add_argument("-f", "--folder", default="logs", help="log folder of the runs")
+    parser.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
+    parser.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
+    parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
+    parser.add_argument("--episodes", type=int, default=5, help="episodes to fly")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    parser.add_argument("--gif", default=None, help="write the first episode as an animated GIF here")
+    parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
+    parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
+    args = parser.parse_args(argv)
+    if args.env != "METS-v0":
+        parser.error(f"--env {args.env!r} is unknown; allowed: METS-v0.")
+    if args.episodes < 1:
+        parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
+    try:
+        from sb3_mets.algos import PLANNERS
+
+        model_path = args.model
+        if args.algo not in PLANNERS and model_path is None:
+            model_path = find_model(args.algo, args.folder, args.env, args.exp_id, args.load_best)
+        policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=args.seed)
+        gif = None if args.no_render else args.gif
+        results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic, gif)
+    except (CLIError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    source = model_path or "planner"
+    print(f"{args.algo} ({source}) on METS-v0 {env_kwargs}, {args.episodes} episodes from seed {args.seed}:")
+    for i, r in enumerate(results):
+        print(
+            f"  episode {i + 1:3d}  "
+            + "  ".join(f"{k} {r[k]:.3f}" if isinstance(r[k], float) else f"{k} {r[k]}" for k in METRIC_KEYS)
+        )
+    print("mean ± std:")
+    for k, (m, s) in summarize(results).items():
+        print(f"  {k:15s} {m:9.3f} ± {s:.3f}")
+    if gif:
+        print(f"wrote {gif}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

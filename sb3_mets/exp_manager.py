@@ -1,0 +1,146 @@
+"""rl_zoo3's ExperimentManager, adapted to METS: env creation, the algorithms, YAML checks, METS metrics.
+
+What differs from the RL Zoo, and why:
+
+- envs are the parameter-shared METS VecEnvs (``make_vec_env``): ``n_envs`` counts env copies, each of
+  N_u UAV slots, so frequencies given in timesteps (agent-steps) are divided by copies × UAVs;
+- ``env_kwargs`` from the command line update the YAML's instead of replacing them (a GCLA row keeps its
+  ``gcla: true``), and each algorithm's needs (``obs_type: dict`` for the MAPPO family) are added;
+- configs are read from this project's ``zoo_configs/`` and checked, with clear errors, before any log
+  folder is made;
+- evaluation counts team episodes and logs the METS metrics; the logger writes stdout, CSV
+  (``progress.csv``) and, with ``-tb``, TensorBoard.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+from rl_zoo3.exp_manager import ExperimentManager
+from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
+from stable_baselines3.common.logger import make_output_format
+from stable_baselines3.common.utils import ConstantSchedule, configure_logger
+from stable_baselines3.common.vec_env import VecEnv
+
+from sb3_mets.algos import ALGO_ENV_KWARGS
+from sb3_mets.common.callbacks import METSEvalCallback, METSMetricsCallback
+from sb3_mets.common.cli import CLIError
+from sb3_mets.envs import METSConfig, make_vec_env
+
+__all__ = ["METSExperimentManager", "default_config_path", "EVAL_SEED_OFFSET"]
+
+#: evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``: other layouts than training's first ones
+EVAL_SEED_OFFSET = 100_000
+
+
+def default_config_path(algo: str) -> str:
+    """``zoo_configs/<algo>.yml`` of this project (beside the package, as in a source checkout)."""
+    return str(Path(__file__).resolve().parent.parent / "zoo_configs" / f"{algo}.yml")
+
+
+class METSExperimentManager(ExperimentManager):
+    """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v0."""
+
+    #: the manager made last (the training CLI reads its run folder after training)
+    last: METSExperimentManager | None = None
+
+    def __init__(self, args, algo: str, env_id: str, *posargs, config: str | None = None, **kwargs) -> None:
+        METSExperimentManager.last = self
+        super().__init__(args, algo, env_id, *posargs, config=config or default_config_path(algo), **kwargs)
+        self._cli_env_kwargs = dict(self.env_kwargs)
+        self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
+        self.n_uavs = 3
+
+    # ------------------------------------------------------------------ hyperparameters
+    def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        if not os.path.isfile(self.config):
+            raise CLIError(f"No hyperparameter file {self.config} for --algo {self.algo}; give one with -conf FILE.")
+        try:
+            with open(self.config) as f:
+                content = yaml.safe_load(f)
+        except yaml.YAMLError as err:
+            raise CLIError(f"{self.config} is not valid YAML: {err}") from err
+        key = self.env_name.gym_id
+        if not isinstance(content, dict) or not (key in content or "default" in content):
+            raise CLIError(f"{self.config} has no entry for {key!r} nor a 'default' one (RL Zoo format: env id keys).")
+        entry = content.get(key, content.get("default"))
+        if not isinstance(entry, dict) or "n_timesteps" not in entry:
+            raise CLIError(f"{self.config}: the {key!r} entry must be a mapping with at least n_timesteps.")
+        yaml_env_kwargs = entry.get("env_kwargs") or {}
+        if not isinstance(yaml_env_kwargs, dict):
+            raise CLIError(f"{self.config}: env_kwargs must be a mapping, got {yaml_env_kwargs!r}.")
+        # the command line updates the file's env_kwargs (the Zoo replaces them)
+        self.env_kwargs = {}  # so that the Zoo does not replace them
+        hyperparams, saved = super().read_hyperparameters()
+        merged = {**yaml_env_kwargs, **self._cli_env_kwargs}
+        needs = ALGO_ENV_KWARGS.get(self.algo, {})
+        for k, v in needs.items():
+            if k in merged and merged[k] != v and v is not None:
+                raise CLIError(f"--algo {self.algo} runs with {k}={v}, but the env kwargs ask for {k}={merged[k]}.")
+        merged.update({k: v for k, v in needs.items() if v is not None})
+        eval_kwargs = {**merged, **(self._cli_eval_env_kwargs or {}), **{k: v for k, v in needs.items() if v is not None}}
+        for kw in (merged, eval_kwargs):
+            config = METSConfig.from_kwargs(**kw)  # ValueError names a bad key or value, before any folder exists
+        self.n_uavs = config.n_uavs
+        hyperparams["env_kwargs"] = merged
+        saved["env_kwargs"] = merged
+        self.eval_env_kwargs = eval_kwargs
+        return hyperparams, saved
+
+    @staticmethod
+    def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        hyperparams = ExperimentManager._preprocess_schedules(hyperparams)
+        value = hyperparams.get("critic_learning_rate")  # a MAPPO key the Zoo does not know
+        if isinstance(value, str):
+            hyperparams["critic_learning_rate"] = ExperimentManager._preprocess_schedules({"learning_rate": value})[
+                "learning_rate"
+            ]
+        elif isinstance(value, (float, int)):
+            hyperparams["critic_learning_rate"] = ConstantSchedule(float(value))
+        return hyperparams
+
+    # ------------------------------------------------------------------ envs and callbacks
+    def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
+        log_dir = None if eval_env or no_log else self.save_path
+        kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
+        seed = self.seed + (EVAL_SEED_OFFSET if eval_env else 0)
+        return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, **kwargs)
+
+    def create_callbacks(self) -> None:
+        slots = self.n_envs * self.n_uavs  # agent-steps per VecEnv step
+        if self.show_progress:
+            self.callbacks.append(ProgressBarCallback())
+        self.callbacks.append(METSMetricsCallback(n_uavs=self.n_uavs))
+        if self.save_freq > 0:
+            self.save_freq = max(self.save_freq // slots, 1)
+            self.callbacks.append(
+                CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model", verbose=1)
+            )
+        if self.eval_freq > 0 and not self.optimize_hyperparameters:
+            self.eval_freq = max(self.eval_freq // slots, 1)
+            if self.verbose > 0:
+                print("Creating test environment")
+            self.callbacks.append(
+                METSEvalCallback(
+                    self.create_envs(self.n_eval_envs, eval_env=True),
+                    n_agents=self.n_uavs,
+                    seed=self.seed + EVAL_SEED_OFFSET,
+                    best_model_save_path=self.save_path,
+                    n_eval_episodes=self.n_eval_episodes,
+                    log_path=self.save_path,
+                    eval_freq=self.eval_freq,
+                    deterministic=True,
+                    verbose=self.verbose,
+                )
+            )
+
+    # ------------------------------------------------------------------ training
+    def learn(self, model) -> None:
+        # stdout (and TensorBoard with -tb) as SB3 sets them up, plus progress.csv in the run folder
+        logger = configure_logger(self.verbose, model.tensorboard_log, self.algo.upper(), reset_num_timesteps=True)
+        logger.output_formats.append(make_output_format("csv", self.save_path))
+        model.set_logger(logger)
+        super().learn(model)

@@ -1,0 +1,224 @@
+"""MAPPO policies: a decentralized actor on each UAV's own observation and a centralized critic on the
+agent-specific global state (SPEC §3, §5)."""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.distributions import CategoricalDistribution, make_proba_distribution
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.noisy import reset_noise
+from sb3_mets.common.value_norm import ValueNorm
+
+__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS"]
+
+#: critic extractors by name, for YAML files: ``policy_kwargs: "dict(critic_extractor_class='stee')"``
+CRITIC_EXTRACTORS = {"mlp": StateMLPExtractor, "stee": STEEExtractor}
+
+
+def _mlp(n_in: int, net_arch: list[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
+    layers: list[nn.Module] = []
+    for n_out in net_arch:
+        layers += [nn.Linear(n_in, n_out), activation_fn()]
+        n_in = n_out
+    return nn.Sequential(*layers), n_in
+
+
+class MAPPOPolicy(BasePolicy):
+    """Actor on ``obs["obs"]``, critic on ``obs["state"]``, each with its own Adam optimizer.
+
+    :param observation_space: Dict with ``"obs"`` (flat Box) and ``"state"`` (C × N_x × N_y Box)
+    :param action_space: Discrete(9)
+    :param lr_schedule: the actor's learning-rate schedule
+    :param critic_lr_schedule: the critic's (default: the actor's)
+    :param net_arch: actor hidden layers (SPEC §5: [64, 64])
+    :param activation_fn: hidden activation (official MAPPO: ReLU)
+    :param critic_extractor_class: features extractor over the state (``StateMLPExtractor`` for MAPPO,
+        ``STEEExtractor`` for STEE-/ETS-MAPPO); a recurrent one carries its state (see
+        :mod:`sb3_mets.common.extractors`)
+    :param critic_extractor_kwargs: its keyword arguments
+    :param team_critic: one critic per env copy on the team's state: the agent-specific planes "this UAV" and
+        "the other UAVs" are merged into one "UAVs" plane, so the UAVs of a copy (which share the reward of
+        Eq. 10) share one value and the critic runs once per copy, not once per UAV
+    :param ortho_init: orthogonal initialisation (gains sqrt(2) hidden, 0.01 policy head, 1 value head)
+    :param feature_norm: LayerNorm on the actor's input (official MAPPO's feature normalization)
+    :param optimizer_class: optimizer of both networks
+    :param optimizer_kwargs: its keyword arguments (default eps=1e-5, as official MAPPO)
+    """
+
+    def __init__(
+        self,
+        observation_space: spaces.Dict,
+        action_space: spaces.Discrete,
+        lr_schedule: Schedule,
+        critic_lr_schedule: Schedule | None = None,
+        net_arch: list[int] | None = None,
+        activation_fn: type[nn.Module] = nn.ReLU,
+        critic_extractor_class: type = StateMLPExtractor,
+        critic_extractor_kwargs: dict[str, Any] | None = None,
+        team_critic: bool = True,
+        ortho_init: bool = True,
+        feature_norm: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+        use_sde: bool = False,
+    ) -> None:
+        if not (isinstance(observation_space, spaces.Dict) and {"obs", "state"} <= set(observation_space.spaces)):
+            raise ValueError(
+                f"MAPPO needs a Dict observation with 'obs' and 'state' keys, got {observation_space}; "
+                "make the env with obs_type='dict'."
+            )
+        if use_sde:
+            raise ValueError("use_sde is not supported by MAPPO (discrete actions).")
+        optimizer_kwargs = {"eps": 1e-5} if optimizer_kwargs is None else optimizer_kwargs
+        super().__init__(
+            observation_space,
+            action_space,
+            optimizer_class=optimizer_class,
+            optimizer_kwargs=optimizer_kwargs,
+            normalize_images=False,
+        )
+        self.net_arch = [64, 64] if net_arch is None else list(net_arch)
+        self.activation_fn = activation_fn
+        self.critic_extractor_class = critic_extractor_class
+        self.critic_extractor_kwargs = critic_extractor_kwargs or {}
+        self.team_critic = team_critic
+        self.ortho_init = ortho_init
+        self.feature_norm = feature_norm
+        self.critic_lr_schedule = critic_lr_schedule or lr_schedule
+        self._build(lr_schedule)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        obs_dim = int(np.prod(self.observation_space["obs"].shape))
+        self.actor_norm = nn.LayerNorm(obs_dim) if self.feature_norm else nn.Identity()
+        self.actor_net, latent = _mlp(obs_dim, self.net_arch, self.activation_fn)
+        self.action_dist = make_proba_distribution(self.action_space)
+        if not isinstance(self.action_dist, CategoricalDistribution):
+            raise ValueError(f"MAPPO supports Discrete actions, got {self.action_space}.")
+        self.action_net = self.action_dist.proba_distribution_net(latent)
+        if isinstance(self.critic_extractor_class, str):  # "mlp" / "stee" from a YAML file
+            if self.critic_extractor_class not in CRITIC_EXTRACTORS:
+                raise ValueError(
+                    f"critic_extractor_class={self.critic_extractor_class!r} is invalid; allowed: a features-extractor "
+                    f"class or one of {sorted(CRITIC_EXTRACTORS)}."
+                )
+            self.critic_extractor_class = CRITIC_EXTRACTORS[self.critic_extractor_class]
+        state_space = self.observation_space["state"]
+        if self.team_critic:  # "this UAV" + "other UAVs" -> "UAVs" (see critic_input)
+            c, h, w = state_space.shape
+            state_space = spaces.Box(0.0, 1.0, (c - 1, h, w), dtype=np.float32)
+        self.critic_extractor = self.critic_extractor_class(state_space, **self.critic_extractor_kwargs)
+        self.value_net = nn.Linear(self.critic_extractor.features_dim, 1)
+        self.value_norm = ValueNorm()
+        if self.ortho_init:
+            for module, gain in ((self.actor_net, np.sqrt(2)), (self.action_net, 0.01), (self.value_net, 1.0)):
+                module.apply(partial(self.init_weights, gain=gain))
+            if isinstance(self.critic_extractor, StateMLPExtractor):
+                self.critic_extractor.apply(partial(self.init_weights, gain=np.sqrt(2)))
+        self.actor_parameters = [*self.actor_norm.parameters(), *self.actor_net.parameters(), *self.action_net.parameters()]
+        self.critic_parameters = [*self.critic_extractor.parameters(), *self.value_net.parameters()]
+        self.actor_optimizer = self.optimizer_class(self.actor_parameters, lr=lr_schedule(1), **self.optimizer_kwargs)
+        self.critic_optimizer = self.optimizer_class(
+            self.critic_parameters, lr=self.critic_lr_schedule(1), **self.optimizer_kwargs
+        )
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            critic_extractor_class=self.critic_extractor_class,
+            critic_extractor_kwargs=self.critic_extractor_kwargs,
+            team_critic=self.team_critic,
+            ortho_init=self.ortho_init,
+            feature_norm=self.feature_norm,
+            lr_schedule=self._dummy_schedule,
+            critic_lr_schedule=self._dummy_schedule,
+        )
+        return data
+
+    # ------------------------------------------------------------------ actor
+    def action_distribution(self, obs: th.Tensor) -> CategoricalDistribution:
+        """π(·|o) from the flat observation batch (N, obs_size)."""
+        return self.action_dist.proba_distribution(action_logits=self.action_logits(obs))
+
+    def evaluate_actions(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+        """Log-probability and entropy of ``actions`` under the current actor."""
+        dist = self.action_distribution(obs)
+        return dist.log_prob(actions), dist.entropy()
+
+    def action_logits(self, obs: th.Tensor) -> th.Tensor:
+        """Unnormalized log-probabilities of the 9 moves, (N, 9)."""
+        return self.action_net(self.actor_net(self.actor_norm(obs.float())))
+
+    def _predict(self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False) -> th.Tensor:
+        obs = observation["obs"] if isinstance(observation, dict) else observation
+        if deterministic:  # the mode, without building a distribution object
+            return self.action_logits(obs).argmax(dim=-1)
+        return self.action_distribution(obs).get_actions(deterministic=False)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+        """SB3's ``predict``, on the actor alone: ``observation`` is the Dict observation, or just its flat
+        ``"obs"`` part, for one UAV (obs_size,) or a batch (n, obs_size). Returns (actions, state).
+
+        A leaner path than ``BasePolicy.predict``, which converts the whole Dict (the state image too) and
+        switches training mode on every call: the actor reads only ``"obs"``, and has no layer whose behaviour
+        depends on the mode (the critic's noisy layers are not used here). This keeps a UAV's decision time
+        low (``python -m sb3_mets.benchmark latency``).
+        """
+        obs = observation["obs"] if isinstance(observation, dict) else observation
+        obs = np.asarray(obs, dtype=np.float32)
+        expected = self.observation_space["obs"].shape[0]
+        if obs.ndim not in (1, 2) or obs.shape[-1] != expected:
+            raise ValueError(
+                f"observation of shape {obs.shape} is invalid; allowed: ({expected},) for one UAV or (n, {expected})."
+            )
+        with th.inference_mode():
+            actions = self._predict(th.as_tensor(obs[None] if obs.ndim == 1 else obs, device=self.device), deterministic)
+        actions = actions.cpu().numpy()
+        return (actions[0] if obs.ndim == 1 else actions), state
+
+    def forward(self, obs: dict[str, th.Tensor], deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
+        """Actions and their log-probabilities (the critic runs separately, with its state)."""
+        dist = self.action_distribution(obs["obs"])
+        actions = dist.get_actions(deterministic=deterministic)
+        return actions, dist.log_prob(actions)
+
+    # ------------------------------------------------------------------ critic
+    @property
+    def critic_state_shape(self) -> tuple[int, ...] | None:
+        """Per-sample shape of the critic's recurrent state (None for a feed-forward critic)."""
+        return self.critic_extractor.state_shape
+
+    def initial_critic_state(self, n: int) -> th.Tensor | None:
+        return self.critic_extractor.initial_state(n, device=self.device)
+
+    def critic_input(self, state_obs: th.Tensor) -> th.Tensor:
+        """The critic's image from an agent-specific state image (..., C, H, W): unchanged, or with a team
+        critic, planes 3 ("this UAV") and 4 ("the other UAVs", SPEC §3) merged into one "UAVs" plane."""
+        state_obs = state_obs.float()
+        if not self.team_critic:
+            return state_obs
+        uavs = (state_obs[..., 3:4, :, :] + state_obs[..., 4:5, :, :]).clamp(max=1.0)
+        return th.cat([state_obs[..., :3, :, :], uavs, state_obs[..., 5:, :, :]], dim=-3)
+
+    def critic_values(self, state_obs: th.Tensor, critic_state: th.Tensor | None, episode_starts: th.Tensor):
+        """Normalized values V(s) for (N, C, H, W) or a sequence (T, N, C, H, W) of agent-specific state images
+        (one per critic: with a team critic, one UAV's image per env copy); returns (values, new state)."""
+        features, new_state = self.critic_extractor(self.critic_input(state_obs), critic_state, episode_starts)
+        return self.value_net(features).squeeze(-1), new_state
+
+    def reset_noise(self, n_envs: int = 1) -> None:
+        """Resample the critic's NoisyNet noise (a no-op without noisy layers)."""
+        reset_noise(self.critic_extractor)
+
+
+MultiInputPolicy = MAPPOPolicy

@@ -1,0 +1,148 @@
+"""The training and enjoy CLIs end to end, in a temp folder, with a tiny budget."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+TINY = [
+    "-n",
+    "1200",
+    "--eval-freq",
+    "600",
+    "--eval-episodes",
+    "2",
+    "--seed",
+    "3",
+    "-params",
+    "n_envs:2",
+    "n_steps:50",
+    "batch_size:300",
+    "n_epochs:1",
+]
+
+
+def _run(module, *args, cwd):
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+def _digest(folder):
+    out = {}
+    for root, _, files in os.walk(folder):
+        for f in files:
+            path = os.path.join(root, f)
+            with open(path, "rb") as fh:
+                out[os.path.relpath(path, folder)] = hashlib.sha256(fh.read()).hexdigest()
+    return out
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("cli")
+    proc = _run("sb3_mets.train", "--algo", "ets_mappo", "--env", "METS-v0", "-f", "logs", "--final-eval", "2", *TINY, cwd=cwd)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return cwd, proc
+
+
+def test_train_writes_the_rl_zoo_layout(trained):
+    cwd, proc = trained
+    run = cwd / "logs" / "ets_mappo" / "METS-v0_1"
+    for name in (
+        "METS-v0.zip",
+        "best_model.zip",
+        "evaluations.npz",
+        "monitor.csv",
+        "progress.csv",
+        "METS-v0/config.yml",
+        "METS-v0/args.yml",
+    ):
+        assert (run / name).is_file(), name
+    ev = np.load(run / "evaluations.npz")
+    assert ev["timesteps"].tolist() == [600, 1200]
+    assert ev["results"].shape == (2, 2) and ev["coverage_rate"].shape == (2, 2)
+    assert (ev["coverage_rate"] > 0).all()
+    with open(run / "progress.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert {
+        "rollout/ep_coverage_rate_mean",
+        "eval/coverage_rate",
+        "eval/first_searches",
+        "time/env_steps",
+        "train/value_loss",
+    } <= set(rows[0])
+    config = (run / "METS-v0" / "config.yml").read_text()
+    assert "gcla: true" in config and "obs_type: dict" in config
+    assert "coverage_rate" in proc.stdout  # metrics on stdout
+    assert "final evaluation of logs/ets_mappo/METS-v0_1/METS-v0.zip: 2 episodes" in proc.stdout
+    with open(run / "monitor.csv") as f:
+        assert "coverage_rate" in f.read()
+
+
+def test_continue_training_and_enjoy(trained):
+    cwd, _ = trained
+    first = cwd / "logs" / "ets_mappo" / "METS-v0_1" / "METS-v0.zip"
+    proc = _run("sb3_mets.train", "--algo", "ets_mappo", "-i", str(first), "-f", "logs", *TINY, cwd=cwd)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Loading pretrained agent" in proc.stdout
+    assert (cwd / "logs" / "ets_mappo" / "METS-v0_2" / "METS-v0.zip").is_file()
+    proc = _run(
+        "sb3_mets.enjoy",
+        "--algo",
+        "ets_mappo",
+        "-f",
+        "logs",
+        "--exp-id",
+        "1",
+        "--episodes",
+        "2",
+        "--gif",
+        "flight.gif",
+        cwd=cwd,
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "coverage_rate" in proc.stdout and "mean ± std" in proc.stdout
+    assert (cwd / "flight.gif").stat().st_size > 10_000
+    from PIL import Image
+
+    with Image.open(cwd / "flight.gif") as gif:
+        assert gif.n_frames == 51  # the reset picture and 50 steps
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--algo", "ppo2"], "--algo 'ppo2' is unknown"),
+        (["--algo", "mappo", "--env", "CartPole-v1"], "--env 'CartPole-v1' is unknown"),
+        (["--algo", "mappo", "--env-kwargs", "grid_sise:[5,5]"], "Unknown METS config key"),
+        (["--algo", "mappo", "--env-kwargs", "sensor_p:3.0"], "sensor_p=3.0 is invalid"),
+        (["--algo", "mappo", "--env-kwargs", "gcla:True"], "runs with gcla=False"),
+        (["--algo", "mappo", "-conf", "bad.yml"], "is not valid YAML"),
+        (["--algo", "mappo", "-conf", "missing.yml"], "No hyperparameter file"),
+        (["--algo", "mappo", "-i", "nope.zip"], "no such model file"),
+    ],
+)
+def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, message):
+    cwd, _ = trained
+    (cwd / "bad.yml").write_text("default:\n  n_timesteps: [1, 2\n  policy: x\n")
+    before = _digest(cwd / "logs")
+    proc = _run("sb3_mets.train", *args, "-f", "logs", *TINY, cwd=cwd)
+    assert proc.returncode != 0
+    assert message in proc.stderr, proc.stderr[-2000:]
+    assert "Traceback" not in proc.stderr
+    assert _digest(cwd / "logs") == before
+
+
+def test_enjoy_bad_model_and_planner(tmp_path):
+    proc = _run("sb3_mets.enjoy", "--algo", "mappo", "--model", "missing.zip", cwd=tmp_path)
+    assert proc.returncode == 2 and "No model file" in proc.stderr
+    (tmp_path / "broken.zip").write_bytes(b"not a zip")
+    proc = _run("sb3_mets.enjoy", "--algo", "mappo", "--model", "broken.zip", cwd=tmp_path)
+    assert proc.returncode == 2 and "not a readable mappo model" in proc.stderr and "Traceback" not in proc.stderr
+    proc = _run("sb3_mets.enjoy", "--algo", "greedy_entropy", "--episodes", "1", "--no-render", cwd=tmp_path)
+    assert proc.returncode == 0 and "coverage_rate" in proc.stdout

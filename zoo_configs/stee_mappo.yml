@@ -1,0 +1,29 @@
+# STEE-MAPPO: STEE critic, GCLA off (SPEC §5). RL Zoo format: env-id keys, with a default.
+# Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
+# rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
+# 4 minibatches per rollout (measured: learns on METS-v0 within 200,000 env steps; docs/RESULTS.md).
+default: &default
+  n_timesteps: !!float 6e6
+  policy: MAPPOPolicy
+  n_envs: 8                # env copies, 3 UAV slots each
+  n_steps: 200             # per slot and rollout: 4 episodes of 50 steps
+  batch_size: 1200         # agent-steps per minibatch (4 per rollout)
+  n_epochs: 5
+  learning_rate: !!float 5e-4
+  critic_learning_rate: !!float 5e-4
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  clip_range_vf: 0.2
+  ent_coef: 0.01
+  vf_coef: 1.0
+  max_grad_norm: 10.0
+  huber_delta: 10.0
+  chunk_length: 10         # Y of Algorithm 1 (used by a recurrent critic)
+  policy_kwargs: "dict(net_arch=[64, 64])"
+  env_kwargs:
+    agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
+    gcla: false
+
+METS-v0:
+  <<: *default
