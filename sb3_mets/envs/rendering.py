@@ -9,7 +9,7 @@ from sb3_mets.envs.core import ESCAPING, METSCore
 
 __all__ = ["METSRenderer"]
 
-_UAV_COLOURS = ("black", "magenta", "darkorange", "lime", "cyan", "saddlebrown", "purple", "olive")
+_UAV_COLOURS = ("black", "magenta", "blue", "lime", "cyan", "saddlebrown", "purple", "olive")  # no orange: targets
 
 
 class METSRenderer:
