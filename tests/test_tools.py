@@ -61,3 +61,17 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
     assert [(r["path"], r["copies"]) for r in rows] == [("pettingzoo", 1), ("supersuit", 1), ("supersuit", 16)]
     assert all(r["agent_steps_per_s"] > 0 and len(r["repeats"]) == 2 for r in rows)
     assert data["machine"]["cpu_count"] == os.cpu_count()
+
+
+def test_benchmark_train_and_latency_functions(tmp_path):
+    from sb3_mets.benchmark import bench_latency, bench_train
+
+    median, rates = bench_train("mappo", repeats=1, rollouts=1)
+    assert median > 0 and len(rates) == 1
+    seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path))
+    assert 0 < seconds < 0.5
+
+
+def test_benchmark_rejects_unknown_algo():
+    proc = _run("sb3_mets.benchmark", "train", "--algo", "dqn")
+    assert proc.returncode == 2 and "--algo 'dqn' is unknown" in proc.stderr

@@ -152,10 +152,23 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
     (tmp_path / "my.yml").write_text(
         "METS-v0:\n  n_timesteps: 1200\n  policy: MAPPOPolicy\n  n_envs: 2\n  n_steps: 50\n  batch_size: 300\n"
         "  n_epochs: 1\n  learning_rate: lin_5e-4\n  critic_learning_rate: lin_1e-3\n"
-        "  policy_kwargs: \"dict(net_arch=[32, 32])\"\n  env_kwargs:\n    agent_id: true\n    max_steps: 20\n"
+        '  policy_kwargs: "dict(net_arch=[32, 32])"\n  env_kwargs:\n    agent_id: true\n    max_steps: 20\n'
     )
-    proc = _run("sb3_mets.train", "--algo", "mappo", "-conf", "my.yml", "-tb", "tb", "--save-freq", "600",
-                "--eval-freq", "-1", "-P", cwd=tmp_path)
+    proc = _run(
+        "sb3_mets.train",
+        "--algo",
+        "mappo",
+        "-conf",
+        "my.yml",
+        "-tb",
+        "tb",
+        "--save-freq",
+        "600",
+        "--eval-freq",
+        "-1",
+        "-P",
+        cwd=tmp_path,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     run = tmp_path / "logs" / "mappo" / "METS-v0_1"
     assert sorted(p.name for p in run.glob("rl_model_*_steps.zip")) == ["rl_model_1200_steps.zip", "rl_model_600_steps.zip"]
