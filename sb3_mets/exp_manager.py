@@ -46,10 +46,13 @@ class METSExperimentManager(ExperimentManager):
 
     #: the manager made last (the training CLI reads its run folder after training)
     last: METSExperimentManager | None = None
+    #: how VecEnvs are built: "native" or "supersuit" (``make_vec_env``'s ``vec_env``)
+    vec_env_kind: str = "native"
 
     def __init__(self, args, algo: str, env_id: str, *posargs, config: str | None = None, **kwargs) -> None:
         METSExperimentManager.last = self
         super().__init__(args, algo, env_id, *posargs, config=config or default_config_path(algo), **kwargs)
+        args.vec_env = self.vec_env_kind  # recorded in args.yml
         self._cli_env_kwargs = dict(self.env_kwargs)
         self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
         self.n_uavs = 3
@@ -107,7 +110,7 @@ class METSExperimentManager(ExperimentManager):
         log_dir = None if eval_env or no_log else self.save_path
         kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
         seed = self.seed + (EVAL_SEED_OFFSET if eval_env else 0)
-        return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, **kwargs)
+        return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, vec_env=self.vec_env_kind, **kwargs)
 
     def create_callbacks(self) -> None:
         slots = self.n_envs * self.n_uavs  # agent-steps per VecEnv step

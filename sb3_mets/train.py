@@ -5,8 +5,10 @@
         [--env-kwargs max_steps:60] [-params n_epochs:10] [-conf my.yml] [--device cpu] [-P] [--final-eval 20]
 
 Every flag of rl_zoo3's ``train`` works (its parser is used as it is); budgets (``-n``, ``--eval-freq``,
-``--save-freq``) count agent-steps, one per UAV (SPEC §6). One flag is ours: ``--final-eval N`` flies the
-final model for N episodes after training (seeds 0..N-1, deterministic) and prints their metrics.
+``--save-freq``) count agent-steps, one per UAV (SPEC §6). Two flags are ours: ``--vec-env native|supersuit``
+picks how the VecEnv is built (native by default; the Zoo's dummy/subproc do not apply), and
+``--final-eval N`` flies the final model for N episodes after training (seeds 0..N-1, deterministic) and
+prints their metrics.
 
 Runs land in ``logs/ALGO/METS-v0_N/``: the final ``METS-v0.zip``, ``best_model.zip``, ``evaluations.npz``,
 ``monitor.csv``, ``progress.csv`` and ``METS-v0/config.yml``, ``args.yml``. Hyperparameters:
@@ -40,7 +42,17 @@ def main(argv: list[str] | None = None) -> int:
     from sb3_mets.common.cli import CLIError
     from sb3_mets.exp_manager import METSExperimentManager
 
+    from sb3_mets.envs import VEC_ENV_KINDS
+
     argv = list(sys.argv[1:] if argv is None else argv)
+    vec_env = "native"
+    if "--vec-env" in argv:
+        i = argv.index("--vec-env")
+        vec_env = argv[i + 1] if i + 1 < len(argv) else ""
+        if vec_env not in VEC_ENV_KINDS:
+            print(f"error: --vec-env {vec_env!r} is invalid; allowed: {', '.join(VEC_ENV_KINDS)}.", file=sys.stderr)
+            return 2
+        del argv[i : i + 2]
     final_eval = 0
     if "--final-eval" in argv:
         i = argv.index("--final-eval")
@@ -71,6 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     # the Zoo's parser and flow, with our algorithms and experiment manager
     ZOO_ALGOS.update(ALGOS)
     zoo_train.ExperimentManager = METSExperimentManager
+    METSExperimentManager.vec_env_kind = vec_env
     old_argv = sys.argv
     sys.argv = ["python -m sb3_mets.train", *argv]
     try:

@@ -1,4 +1,5 @@
-"""The SB3 bridge: SuperSuit VecEnv with seeding, truncation and episode metrics; PPO runs on it."""
+"""The SB3 bridge, both kinds (SuperSuit's with its seeding and truncation repaired, and the native one):
+seeding, truncation, episode metrics; PPO runs on it."""
 
 from __future__ import annotations
 
@@ -13,23 +14,25 @@ from stable_baselines3.common.logger import configure
 from sb3_mets.common.callbacks import METSMetricsCallback
 from sb3_mets.envs import METRIC_KEYS, make_vec_env, mets_v0
 
+pytestmark = pytest.mark.parametrize("kind", ["supersuit", "native"])
 
-def test_ppo_mlp_policy_learns_with_seed():
-    venv = make_vec_env(2, seed=1)
+
+def test_ppo_mlp_policy_learns_with_seed(kind):
+    venv = make_vec_env(2, seed=1, vec_env=kind)
     model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=1)  # seed= calls venv.seed()
     model.learn(256)
     assert model.num_timesteps >= 256
     assert len(model.ep_info_buffer) > 0 and "coverage_rate" in model.ep_info_buffer[0]
 
 
-def test_ppo_multi_input_policy_on_dict_variant():
-    venv = make_vec_env(2, seed=1, obs_type="dict")
+def test_ppo_multi_input_policy_on_dict_variant(kind):
+    venv = make_vec_env(2, seed=1, obs_type="dict", vec_env=kind)
     assert set(venv.observation_space.spaces) == {"obs", "state"}
     PPO("MultiInputPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=2).learn(256)
 
 
-def test_slots_are_copies_times_agents_in_order():
-    venv = make_vec_env(2, seed=10)
+def test_slots_are_copies_times_agents_in_order(kind):
+    venv = make_vec_env(2, seed=10, vec_env=kind)
     obs = venv.reset()
     assert venv.num_envs == 6 and obs.shape == (6, 487)
     for copy in range(2):
@@ -48,8 +51,8 @@ def test_slots_are_copies_times_agents_in_order():
             assert rew[3 * copy + k] == pytest.approx(ref_rew[agent])
 
 
-def _trace(seed, steps=60):
-    venv = make_vec_env(2, seed=seed)
+def _trace(seed, kind, steps=60):
+    venv = make_vec_env(2, seed=seed, vec_env=kind)
     rng = np.random.default_rng(0)
     out = [venv.reset()]
     for _ in range(steps):
@@ -58,21 +61,21 @@ def _trace(seed, steps=60):
     return out
 
 
-def test_same_seed_same_trajectories_other_seed_different():
-    a, b, c = _trace(3), _trace(3), _trace(4)
+def test_same_seed_same_trajectories_other_seed_different(kind):
+    a, b, c = _trace(3, kind), _trace(3, kind), _trace(4, kind)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not all(np.array_equal(x, y) for x, y in zip(a, c))
 
 
-def test_reset_with_seed_argument():
-    venv = make_vec_env(1)
+def test_reset_with_seed_argument(kind):
+    venv = make_vec_env(1, vec_env=kind)
     first = venv.reset(seed=5)
     venv.step(np.zeros(3, dtype=int))
     assert np.array_equal(venv.reset(seed=5), first)
 
 
-def test_time_limit_is_truncation_with_terminal_observation(tmp_path):
-    venv = make_vec_env(2, seed=0, max_steps=5, monitor_dir=str(tmp_path))
+def test_time_limit_is_truncation_with_terminal_observation(tmp_path, kind):
+    venv = make_vec_env(2, seed=0, max_steps=5, monitor_dir=str(tmp_path), vec_env=kind)
     venv.reset()
     for t in range(5):
         obs, rew, dones, infos = venv.step(np.full(6, 7))
@@ -94,8 +97,8 @@ def test_time_limit_is_truncation_with_terminal_observation(tmp_path):
     assert {"r", "l", "t", *METRIC_KEYS} <= set(rows[0])
 
 
-def test_metrics_reach_sb3_logger(tmp_path):
-    venv = make_vec_env(1, seed=0, max_steps=10)
+def test_metrics_reach_sb3_logger(tmp_path, kind):
+    venv = make_vec_env(1, seed=0, max_steps=10, vec_env=kind)
     model = PPO("MlpPolicy", venv, n_steps=40, batch_size=60, n_epochs=1, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(240, callback=METSMetricsCallback(n_uavs=3))
@@ -108,9 +111,9 @@ def test_metrics_reach_sb3_logger(tmp_path):
     assert "rollout/ep_rew_mean" in last
 
 
-def test_get_attr_and_bad_copies():
-    venv = make_vec_env(2, seed=0, gcla=True)
+def test_get_attr_and_bad_copies(kind):
+    venv = make_vec_env(2, seed=0, gcla=True, vec_env=kind)
     assert venv.get_attr("config")[0].gcla and len(venv.get_attr("config")) == 6
     assert venv.mets_config.gcla
     with pytest.raises(ValueError, match="n_copies"):
-        make_vec_env(0)
+        make_vec_env(0, vec_env=kind)

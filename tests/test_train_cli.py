@@ -125,6 +125,7 @@ def test_continue_training_and_enjoy(trained):
         (["--algo", "mappo", "-conf", "bad.yml"], "is not valid YAML"),
         (["--algo", "mappo", "-conf", "missing.yml"], "No hyperparameter file"),
         (["--algo", "mappo", "-i", "nope.zip"], "no such model file"),
+        (["--algo", "mappo", "--vec-env", "subproc"], "--vec-env 'subproc' is invalid"),
     ],
 )
 def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, message):
@@ -167,6 +168,8 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
         "--eval-freq",
         "-1",
         "-P",
+        "--vec-env",
+        "supersuit",
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -182,3 +185,6 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
 
     model = MAPPO.load(run / "METS-v0.zip")
     assert model.policy.net_arch == [32, 32] and model.env_config["max_steps"] == 20
+    from sb3_mets.common.run_files import read_run_yaml
+
+    assert read_run_yaml(str(run / "METS-v0" / "args.yml"))["vec_env"] == "supersuit"

@@ -10,7 +10,7 @@ from rl_zoo3.utils import get_latest_run_id
 
 from sb3_mets.common.cli import CLIError
 
-__all__ = ["find_model", "read_run_config"]
+__all__ = ["find_model", "read_run_config", "read_run_yaml"]
 
 
 class _ConfigLoader(yaml.SafeLoader):
@@ -39,13 +39,16 @@ def find_model(algo: str, folder: str, env_id: str = "METS-v0", exp_id: int = 0,
     return path
 
 
-def read_run_config(model_path: str, env_id: str = "METS-v0") -> dict[str, Any]:
-    """The hyperparameters saved beside a model (``ENV/config.yml`` of its run folder), or {} if none."""
-    path = os.path.join(os.path.dirname(os.path.abspath(model_path)), env_id, "config.yml")
-    if not os.path.isfile(path):
-        return {}
+def read_run_yaml(path: str) -> dict[str, Any]:
+    """A ``config.yml`` or ``args.yml`` of a run folder, read safely (their OrderedDicts as dicts)."""
     with open(path) as f:
         try:
             return yaml.load(f, Loader=_ConfigLoader) or {}
         except yaml.YAMLError as err:
-            raise CLIError(f"{path} is not a readable run config: {err}") from err
+            raise CLIError(f"{path} is not a readable run file: {err}") from err
+
+
+def read_run_config(model_path: str, env_id: str = "METS-v0") -> dict[str, Any]:
+    """The hyperparameters saved beside a model (``ENV/config.yml`` of its run folder), or {} if none."""
+    path = os.path.join(os.path.dirname(os.path.abspath(model_path)), env_id, "config.yml")
+    return read_run_yaml(path) if os.path.isfile(path) else {}

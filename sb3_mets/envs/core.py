@@ -18,7 +18,7 @@ import numpy as np
 from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.config import METSConfig
 
-__all__ = ["METSCore", "ACTION_DELTAS", "ACTION_NAMES", "STATIONARY", "ESCAPING", "METRIC_KEYS"]
+__all__ = ["METSCore", "CopyViews", "CopyView", "ACTION_DELTAS", "ACTION_NAMES", "STATIONARY", "ESCAPING", "METRIC_KEYS"]
 
 #: Fig. 3's nine moves in index order; "up" is +y.
 ACTION_NAMES = ("left-up", "up", "right-up", "left-down", "down", "right-down", "left", "right", "stay")
@@ -576,3 +576,76 @@ class METSCore:
         view = arr[:, : self.n_cells].reshape(self.n_copies, self.nx, self.ny)
         view.flags.writeable = False
         return view
+
+
+def _readonly(a: np.ndarray) -> np.ndarray:
+    view = a.view()
+    view.flags.writeable = False
+    return view
+
+
+class CopyViews:
+    """Read-only views of one copy of a core, for tests and tools; a class using it sets ``core`` and
+    ``copy_index``."""
+
+    core: METSCore
+    copy_index: int
+
+    @property
+    def belief_map(self) -> np.ndarray:
+        """b_{x,y}: (N_x, N_y) target existence probabilities."""
+        return self.core.grid(self.core.belief)[self.copy_index]
+
+    @property
+    def uav_cells(self) -> np.ndarray:
+        """(n_uavs, 2) UAV cells (x, y)."""
+        return _readonly(self.core.uav_xy[self.copy_index])
+
+    @property
+    def target_cells(self) -> np.ndarray:
+        """(n_targets, 2) target cells (x, y)."""
+        return _readonly(self.core.target_xy[self.copy_index])
+
+    @property
+    def target_states(self) -> np.ndarray:
+        """(n_targets,) 0 = STATIONARY, 1 = ESCAPING."""
+        return _readonly(self.core.target_state[self.copy_index])
+
+    @property
+    def targets_found(self) -> np.ndarray:
+        """(n_targets,) whether each target has been first searched."""
+        return _readonly(self.core.found[self.copy_index])
+
+    @property
+    def known_obstacles(self) -> np.ndarray:
+        """(N_x, N_y) obstacles the UAVs have sensed."""
+        return self.core.grid(self.core.known_obstacles)[self.copy_index]
+
+    @property
+    def true_obstacles(self) -> np.ndarray:
+        """(N_x, N_y) all obstacles."""
+        return self.core.grid(self.core.true_obstacles)[self.copy_index]
+
+    @property
+    def scanned_mask(self) -> np.ndarray:
+        """(N_x, N_y) cells scanned at least once this episode."""
+        return self.core.grid(self.core.scanned)[self.copy_index]
+
+    @property
+    def step_count(self) -> int:
+        return int(self.core.t[self.copy_index])
+
+    def metrics(self) -> dict[str, float]:
+        """The episode metrics of SPEC §4 so far."""
+        return self.core.metrics(self.copy_index)
+
+
+class CopyView(CopyViews):
+    """The views of copy ``i`` of ``core`` (what the native VecEnv's ``get_attr`` reads per slot)."""
+
+    def __init__(self, core: METSCore, i: int) -> None:
+        self.core, self.copy_index = core, i
+
+    @property
+    def config(self) -> METSConfig:
+        return self.core.config

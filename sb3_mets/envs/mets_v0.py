@@ -17,7 +17,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from sb3_mets.envs.config import METSConfig
-from sb3_mets.envs.core import METSCore
+from sb3_mets.envs.core import CopyViews, METSCore
 
 __all__ = ["parallel_env", "raw_env", "env", "METSParallelEnv", "observation_space_for", "state_space_for"]
 
@@ -37,8 +37,11 @@ def state_space_for(config: METSConfig) -> spaces.Box:
     return spaces.Box(low=0.0, high=float(max(config.n_uavs, 1)), shape=(planes, *config.grid_size), dtype=np.float32)
 
 
-class METSParallelEnv(ParallelEnv):
+class METSParallelEnv(CopyViews, ParallelEnv):
     """N_u UAVs search a grid for targets that flee when they notice a UAV (SPEC §1–§4).
+
+    Read-only views for tests and tools (``belief_map``, ``uav_cells``, ``target_cells``, ...,
+    ``metrics()``) come from :class:`~sb3_mets.envs.core.CopyViews`.
 
     :param render_mode: None, ``"rgb_array"`` (an H × W × 3 uint8 picture, as the paper's Fig. 10) or
         ``"human"`` (a matplotlib window)
@@ -46,6 +49,7 @@ class METSParallelEnv(ParallelEnv):
     """
 
     metadata = {"name": "mets_v0", "render_modes": ["human", "rgb_array"], "render_fps": 4, "is_parallelizable": True}
+    copy_index = 0
 
     def __init__(self, render_mode: str | None = None, config: METSConfig | None = None, **kwargs: Any) -> None:
         if config is not None and kwargs:
@@ -145,61 +149,6 @@ class METSParallelEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-    # ------------------------------------------------------------------ read-only views for tests and tools
-    @property
-    def belief_map(self) -> np.ndarray:
-        """b_{x,y}: (N_x, N_y) target existence probabilities."""
-        return self.core.grid(self.core.belief)[0]
-
-    @property
-    def uav_cells(self) -> np.ndarray:
-        """(n_uavs, 2) UAV cells (x, y)."""
-        return _readonly(self.core.uav_xy[0])
-
-    @property
-    def target_cells(self) -> np.ndarray:
-        """(n_targets, 2) target cells (x, y)."""
-        return _readonly(self.core.target_xy[0])
-
-    @property
-    def target_states(self) -> np.ndarray:
-        """(n_targets,) 0 = STATIONARY, 1 = ESCAPING."""
-        return _readonly(self.core.target_state[0])
-
-    @property
-    def targets_found(self) -> np.ndarray:
-        """(n_targets,) whether each target has been first searched."""
-        return _readonly(self.core.found[0])
-
-    @property
-    def known_obstacles(self) -> np.ndarray:
-        """(N_x, N_y) obstacles the UAVs have sensed."""
-        return self.core.grid(self.core.known_obstacles)[0]
-
-    @property
-    def true_obstacles(self) -> np.ndarray:
-        """(N_x, N_y) all obstacles."""
-        return self.core.grid(self.core.true_obstacles)[0]
-
-    @property
-    def scanned_mask(self) -> np.ndarray:
-        """(N_x, N_y) cells scanned at least once this episode."""
-        return self.core.grid(self.core.scanned)[0]
-
-    @property
-    def step_count(self) -> int:
-        return int(self.core.t[0])
-
-    def metrics(self) -> dict[str, float]:
-        """The episode metrics of SPEC §4 so far."""
-        return self.core.metrics(0)
-
-
-def _readonly(a: np.ndarray) -> np.ndarray:
-    view = a.view()
-    view.flags.writeable = False
-    return view
 
 
 def raw_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:

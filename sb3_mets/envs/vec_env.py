@@ -1,4 +1,8 @@
-"""The SB3 bridge: METS-v0 as a parameter-shared SB3 VecEnv, one slot per UAV, built with SuperSuit.
+"""The SB3 bridge: METS-v0 as a parameter-shared SB3 VecEnv, one slot per UAV.
+
+:func:`make_vec_env` builds it natively (:class:`~sb3_mets.envs.native_vec_env.METSVecEnv`, the default,
+all copies in one batched core) or with SuperSuit (``vec_env="supersuit"``: one PettingZoo env per copy);
+both give the same slots, seeds, observations, rewards, dones and infos.
 
 SuperSuit 3.11's SB3 wrapper has two faults that :class:`SuperSuitVecEnv` repairs:
 
@@ -23,7 +27,10 @@ from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import METRIC_KEYS
 from sb3_mets.envs.mets_v0 import METSParallelEnv
 
-__all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor"]
+__all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS"]
+
+#: the ways to build the VecEnv
+VEC_ENV_KINDS = ("native", "supersuit")
 
 
 class SuperSuitVecEnv(SB3VecEnvWrapper):
@@ -105,30 +112,42 @@ def make_vec_env(
     monitor: bool = True,
     monitor_dir: str | None = None,
     config: METSConfig | None = None,
+    vec_env: str = "native",
+    render_mode: str | None = None,
     **kwargs: Any,
 ):
     """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v0 envs: ``n_copies * n_uavs`` slots, the UAVs of a
-    copy in consecutive slots (SuperSuit's ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``).
+    copy in consecutive slots.
 
     :param n_copies: env copies
     :param seed: seed of the first reset (copy i gets ``seed + i``); ``None`` for fresh entropy
     :param monitor: wrap in :class:`METSVecMonitor` (``episode`` infos with the METS metrics)
     :param monitor_dir: folder for the monitor CSV (``monitor.csv``), or None for none
     :param config: a :class:`METSConfig`, or give its values as keyword arguments
+    :param vec_env: ``"native"`` (:class:`METSVecEnv`, one batched core) or ``"supersuit"``
+    :param render_mode: None or ``"rgb_array"``
     """
     if not isinstance(n_copies, (int, np.integer)) or n_copies < 1:
         raise ValueError(f"n_copies={n_copies!r} is invalid; allowed: an integer >= 1.")
-    par_env = METSParallelEnv(config=config, **kwargs) if config is not None else METSParallelEnv(**kwargs)
-    venv = ss.pettingzoo_env_to_vec_env_v1(par_env)
-    venv = ss.concat_vec_envs_v1(venv, int(n_copies), num_cpus=0, base_class="gymnasium")
-    venv = SuperSuitVecEnv(venv)
+    if vec_env not in VEC_ENV_KINDS:
+        raise ValueError(f"vec_env={vec_env!r} is invalid; allowed: {', '.join(repr(k) for k in VEC_ENV_KINDS)}.")
+    config = config if config is not None else METSConfig.from_kwargs(**kwargs)
+    if vec_env == "native":
+        from sb3_mets.envs.native_vec_env import METSVecEnv
+
+        venv = METSVecEnv(int(n_copies), config=config, render_mode=render_mode)
+    else:
+        par_env = METSParallelEnv(config=config, render_mode=render_mode)
+        venv = ss.pettingzoo_env_to_vec_env_v1(par_env)
+        venv = ss.concat_vec_envs_v1(venv, int(n_copies), num_cpus=0, base_class="gymnasium")
+        venv = SuperSuitVecEnv(venv)
     if monitor:
         filename = None
         if monitor_dir is not None:
             os.makedirs(monitor_dir, exist_ok=True)
             filename = os.path.join(monitor_dir, "monitor.csv")
-        venv = METSVecMonitor(venv, n_agents=par_env.config.n_uavs, filename=filename)
+        venv = METSVecMonitor(venv, n_agents=config.n_uavs, filename=filename)
     if seed is not None:
         venv.seed(seed)
-    venv.mets_config = par_env.config
+    venv.mets_config = config
     return venv

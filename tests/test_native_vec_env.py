@@ -1,0 +1,111 @@
+"""The native VecEnv: equivalent to the SuperSuit path step for step, and a full SB3 VecEnv."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+from sb3_mets.envs import METRIC_KEYS, METSVecEnv, make_vec_env
+
+SCENARIOS = [
+    {},
+    {"gcla": True},
+    {"gcla": True, "obs_type": "dict", "agent_id": True},
+    {"grid_size": (12, 9), "n_uavs": 4, "n_targets": 14, "n_obstacles": 6, "max_steps": 23, "escape_attempts": 2,
+     "escape_move_prob": 1.0, "detect_radius": 1.5, "obstacle_radius": 2, "sensor_p": 0.8, "base": (5, 4)},
+]
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, dict):
+        return set(a) == set(b) and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        return np.array_equal(np.asarray(a), np.asarray(b))
+    return a == b or (isinstance(a, float) and np.isclose(a, b, rtol=1e-6))
+
+
+@pytest.mark.parametrize("kwargs", SCENARIOS)
+def test_equivalent_to_supersuit_step_for_step(kwargs):
+    copies = 3
+    native = make_vec_env(copies, seed=11, vec_env="native", **kwargs)
+    superv = make_vec_env(copies, seed=11, vec_env="supersuit", **kwargs)
+    assert native.observation_space == superv.observation_space and native.num_envs == superv.num_envs
+    assert _same(native.reset(), superv.reset())
+    rng = np.random.default_rng(5)
+    max_steps = kwargs.get("max_steps", 50)
+    episodes = 0
+    for _ in range(4 * max_steps):  # four episodes per copy, auto-resets included
+        actions = rng.integers(0, 9, native.num_envs)
+        o1, r1, d1, i1 = native.step(actions)
+        o2, r2, d2, i2 = superv.step(actions)
+        assert _same(o1, o2) and np.array_equal(r1, r2) and np.array_equal(d1, d2)
+        for a, b in zip(i1, i2):
+            a = {k: v for k, v in a.items() if k != "episode"}
+            b = {k: v for k, v in b.items() if k != "episode"}
+            assert _same(a, b)
+        episodes += int(d1[:: native.num_envs // copies].sum())
+        for a, b in zip(i1, i2):
+            if "episode" in a:
+                assert a["episode"]["r"] == b["episode"]["r"] and a["episode"]["l"] == b["episode"]["l"]
+                assert all(_same(a["episode"][k], b["episode"][k]) for k in METRIC_KEYS)
+    assert episodes == 4 * copies
+
+
+def test_native_reports_truncation_metrics_and_resets():
+    venv = METSVecEnv(2, seed=0, max_steps=4)
+    venv.reset()
+    for t in range(4):
+        obs, rewards, dones, infos = venv.step(np.full(6, 7))
+    assert dones.all() and rewards.dtype == np.float32
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True and info["length"] == 4
+        assert info["terminal_observation"].shape == (487,)
+        assert set(METRIC_KEYS) <= set(info)
+    assert np.allclose(obs[:, :400], 0.5)
+    assert venv.get_attr("step_count") == [0] * 6
+
+
+def test_native_seed_reset_and_attributes():
+    venv = METSVecEnv(3, gcla=True)
+    first = venv.reset() if venv.seed(4) else None
+    venv.step(np.zeros(9, dtype=int))
+    venv.seed(4)
+    assert np.array_equal(venv.reset(), first)
+    assert len(venv.get_attr("config")) == 9 and venv.get_attr("config")[0].gcla
+    maps = venv.get_attr("belief_map", indices=[0, 3])
+    assert maps[0].shape == (20, 20)
+    metrics = venv.env_method("metrics", indices=[2, 5])
+    assert [m["length"] for m in metrics] == [0, 0]
+    assert venv.env_is_wrapped(object) == [False] * 9
+    with pytest.raises(AttributeError):
+        venv.set_attr("config", None)
+    with pytest.raises(ValueError, match="one per slot"):
+        venv.step(np.zeros(4, dtype=int))
+    with pytest.raises(ValueError, match="action 9 is invalid"):
+        venv.step(np.full(9, 9))
+
+
+def test_native_render():
+    venv = METSVecEnv(2, seed=1, render_mode="rgb_array")
+    venv.reset()
+    for _ in range(5):
+        venv.step(np.random.randint(0, 9, 6))
+    image = venv.render()
+    assert image.ndim == 3 and image.dtype == np.uint8
+    images = venv.get_images()
+    assert len(images) == 6 and np.array_equal(images[0], image) and not np.array_equal(images[0], images[3])
+    assert METSVecEnv(1).render() is None
+
+
+def test_sb3_learners_run_on_native():
+    from sb3_mets.mappo import ETSMAPPO
+
+    PPO("MlpPolicy", make_vec_env(2, seed=1), n_steps=32, batch_size=64, n_epochs=1, seed=1).learn(192)
+    venv = make_vec_env(2, seed=1, obs_type="dict", gcla=True, max_steps=10)
+    ETSMAPPO("MAPPOPolicy", venv, n_steps=20, batch_size=60, n_epochs=1, seed=1).learn(120)
+
+
+def test_make_vec_env_rejects_unknown_kind():
+    with pytest.raises(ValueError, match="vec_env='gpu' is invalid"):
+        make_vec_env(1, vec_env="gpu")
