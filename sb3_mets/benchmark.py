@@ -1,7 +1,8 @@
 """Benchmarks: ``python -m sb3_mets.benchmark env|train|latency|all [--json out.json]``.
 
 ``env``: agent-steps per second of random rollouts on the default METS-v0 scenario, for the PettingZoo env
-alone and through the SuperSuit VecEnv with 1 and 16 copies (1 core).
+alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64, 256 copies), with the
+native VecEnv's resident memory at 256 copies (1 core).
 ``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
 zoo config, collection and updates together (2 cores).
 ``latency``: decision time per UAV of a saved and loaded MAPPO actor, observation in, action out, for 3 to 10
@@ -116,6 +117,14 @@ def bench_vec_env(make: Callable[[], Any], seconds: float, repeats: int, seed: i
     return result
 
 
+def _rss_mb() -> float:
+    try:
+        with open(f"/proc/{os.getpid()}/status") as f:
+            return int(f.read().split("VmRSS:")[1].split()[0]) / 1024
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
 def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict[str, Any]]:
     from sb3_mets.envs import make_vec_env
 
@@ -123,11 +132,48 @@ def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[d
     median, rates = bench_pettingzoo(env_kwargs, seconds, repeats)
     rows.append({"benchmark": "env", "path": "pettingzoo", "copies": 1, "agent_steps_per_s": median, "repeats": rates})
     _print_row(rows[-1])
-    for copies in (1, 16):
-        median, rates = bench_vec_env(lambda c=copies: make_vec_env(c, seed=0, **env_kwargs), seconds, repeats)
-        rows.append({"benchmark": "env", "path": "supersuit", "copies": copies, "agent_steps_per_s": median, "repeats": rates})
-        _print_row(rows[-1])
+    for kind, copies_list in (("supersuit", (1, 16, 64)), ("native", (1, 16, 64, 256))):
+        for copies in copies_list:
+            median, rates = bench_vec_env(
+                lambda c=copies, k=kind: make_vec_env(c, seed=0, vec_env=k, **env_kwargs), seconds, repeats
+            )
+            row = {"benchmark": "env", "path": kind, "copies": copies, "agent_steps_per_s": median, "repeats": rates}
+            if kind == "native" and copies == 256:
+                row.update(_native_memory(copies, env_kwargs))
+            rows.append(row)
+            _print_row(row)
+    speed = {(r["path"], r["copies"]): r["agent_steps_per_s"] for r in rows}
+    print(f"  native / supersuit at 64 copies: {speed[('native', 64)] / speed[('supersuit', 64)]:.1f}x")
+    big = rows[-1]
+    print(
+        f"  resident memory, fresh process, native VecEnv at 256 copies after 1,000 steps: {big['rss_mb']:.0f} MB, "
+        f"of which {big['rss_imports_mb']:.0f} MB before it was made (Python, NumPy and SB3, which imports torch)"
+    )
     return rows
+
+
+_MEMORY_PROBE = """
+import json, sys, numpy as np
+from sb3_mets.benchmark import _rss_mb
+from sb3_mets.envs import METSVecEnv
+before = _rss_mb()
+venv = METSVecEnv(int(sys.argv[1]), seed=0, **json.loads(sys.argv[2]))
+venv.reset()
+actions = np.random.default_rng(0).integers(0, 9, (64, venv.num_envs))
+for i in range(1000):
+    venv.step(actions[i % 64])
+print(json.dumps({"rss_imports_mb": before, "rss_mb": _rss_mb()}))
+"""
+
+
+def _native_memory(copies: int, env_kwargs: dict) -> dict[str, float]:
+    """Resident memory of a fresh process running the native VecEnv (what the env itself costs)."""
+    import subprocess
+
+    out = subprocess.run(
+        [sys.executable, "-c", _MEMORY_PROBE, str(copies), json.dumps(env_kwargs)], capture_output=True, text=True, check=True
+    ).stdout
+    return json.loads(out.strip().splitlines()[-1])
 
 
 def _print_row(row: dict[str, Any]) -> None:

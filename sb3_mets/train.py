@@ -40,9 +40,8 @@ def main(argv: list[str] | None = None) -> int:
     import sb3_mets  # noqa: F401  (registers METS-v0)
     from sb3_mets.algos import ALGOS
     from sb3_mets.common.cli import CLIError
-    from sb3_mets.exp_manager import METSExperimentManager
-
     from sb3_mets.envs import VEC_ENV_KINDS
+    from sb3_mets.exp_manager import METSExperimentManager
 
     argv = list(sys.argv[1:] if argv is None else argv)
     vec_env = "native"

@@ -12,8 +12,19 @@ SCENARIOS = [
     {},
     {"gcla": True},
     {"gcla": True, "obs_type": "dict", "agent_id": True},
-    {"grid_size": (12, 9), "n_uavs": 4, "n_targets": 14, "n_obstacles": 6, "max_steps": 23, "escape_attempts": 2,
-     "escape_move_prob": 1.0, "detect_radius": 1.5, "obstacle_radius": 2, "sensor_p": 0.8, "base": (5, 4)},
+    {
+        "grid_size": (12, 9),
+        "n_uavs": 4,
+        "n_targets": 14,
+        "n_obstacles": 6,
+        "max_steps": 23,
+        "escape_attempts": 2,
+        "escape_move_prob": 1.0,
+        "detect_radius": 1.5,
+        "obstacle_radius": 2,
+        "sensor_p": 0.8,
+        "base": (5, 4),
+    },
 ]
 
 
@@ -55,7 +66,7 @@ def test_equivalent_to_supersuit_step_for_step(kwargs):
 def test_native_reports_truncation_metrics_and_resets():
     venv = METSVecEnv(2, seed=0, max_steps=4)
     venv.reset()
-    for t in range(4):
+    for _ in range(4):
         obs, rewards, dones, infos = venv.step(np.full(6, 7))
     assert dones.all() and rewards.dtype == np.float32
     for info in infos:

@@ -58,7 +58,17 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
     assert "agent-steps/s" in proc.stdout and "cores" in proc.stdout and "supersuit" in proc.stdout
     data = json.loads(path.read_text())
     rows = data["results"]
-    assert [(r["path"], r["copies"]) for r in rows] == [("pettingzoo", 1), ("supersuit", 1), ("supersuit", 16)]
+    assert [(r["path"], r["copies"]) for r in rows] == [
+        ("pettingzoo", 1),
+        ("supersuit", 1),
+        ("supersuit", 16),
+        ("supersuit", 64),
+        ("native", 1),
+        ("native", 16),
+        ("native", 64),
+        ("native", 256),
+    ]
+    assert rows[-1]["rss_mb"] > rows[-1]["rss_imports_mb"] > 0
     assert all(r["agent_steps_per_s"] > 0 and len(r["repeats"]) == 2 for r in rows)
     assert data["machine"]["cpu_count"] == os.cpu_count()
 

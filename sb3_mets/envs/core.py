@@ -97,6 +97,7 @@ class METSCore:
         self._dsafe_table = _neighbour_table(nx, ny, _offsets_disc(cfg.d_safe))  # (C, S) Eq. 5 / Eq. 14
         self._alert_table = _neighbour_table(nx, ny, _offsets_disc(cfg.target_alert_radius))  # targets' alert
         self._ascent_table = _neighbour_table(nx, ny, _offsets_square(cfg.escape_cells))  # Eq. 15 area
+        self._win_table_ext = np.vstack([self._win_table, np.full((1, self._win_table.shape[1]), C)])  # + sink row
         self.disc_size = self._disc_table.shape[1]
         self.window_size = self._win_table.shape[1]
         self._zones = zone_matrix(nx, ny)
@@ -109,6 +110,7 @@ class METSCore:
         xs_all, ys_all = np.divmod(np.arange(C), ny)
         self._placeable = np.flatnonzero((np.abs(xs_all - bx) > 1) | (np.abs(ys_all - by) > 1))
         self._cell_xy = np.stack([xs_all, ys_all], axis=1).astype(np.int64)
+        self._cell_xy_ext = np.vstack([self._cell_xy, [[-(10**6), -(10**6)]]])  # the sink: far from everything
         # next cell for every (cell, action), clipped at the border (Eq. 4)
         mx = np.clip(xs_all[:, None] + ACTION_DELTAS[None, :, 0], 0, nx - 1)
         my = np.clip(ys_all[:, None] + ACTION_DELTAS[None, :, 1], 0, ny - 1)
@@ -131,6 +133,11 @@ class METSCore:
         # state (allocated once; reset() fills it)
         self.belief = np.full((B, C + 1), cfg.prior)
         self.entropy_map = np.zeros((B, C + 1))
+        # what the LSFV shows per cell (float32): H(b), or -1 for known obstacles and the sink (off the map)
+        self.lsfv_values = np.full((B, C + 1), -1.0, dtype=np.float32)
+        # cells whose LSFV window holds an obstacle not yet known: only a UAV on one of them can discover one
+        self.sees_unknown = np.zeros((B, C + 1), dtype=bool)
+        self.obstacle_cells = np.full((B, cfg.n_obstacles), C, dtype=np.int64)  # padded with the sink
         self.true_obstacles = np.zeros((B, C + 1), dtype=bool)
         self.known_obstacles = np.zeros((B, C + 1), dtype=bool)
         self.collide = np.zeros((B, C + 1), dtype=bool)
@@ -186,6 +193,10 @@ class METSCore:
     def _make_views(self) -> None:
         """Flat views of the per-cell arrays (see step()); rebuilt after unpickling, which would split them."""
         self._belief_flat = self.belief.reshape(-1)
+        self._lsfv_flat = self.lsfv_values.reshape(-1)
+        self._sees_flat = self.sees_unknown.reshape(-1)
+        self._above_flat = self.above.reshape(-1)
+        self._target_at_flat = self.target_at.reshape(-1)
         self._entropy_flat = self.entropy_map.reshape(-1)
         self._true_obs_flat = self.true_obstacles.reshape(-1)
         self._known_flat = self.known_obstacles.reshape(-1)
@@ -214,21 +225,16 @@ class METSCore:
 
     def reset(self, indices=None) -> None:
         """Start new episodes in the given copies (all when None), drawing layouts from their generators."""
-        cfg, ny, C = self.config, self.ny, self.n_cells
+        cfg, C = self.config, self.n_cells
         idx = np.arange(self.n_copies) if indices is None else np.atleast_1d(np.asarray(indices, dtype=np.intp))
         n_obs, T = cfg.n_obstacles, cfg.n_targets
-        for i in idx:
-            cells = self.rngs[i].choice(self._placeable, size=n_obs + T, replace=False)
-            obs_cells, tgt_cells = cells[:n_obs], cells[n_obs:]
-            self.true_obstacles[i] = False
-            self.true_obstacles[i, obs_cells] = True
-            self.true_obstacles[i, C] = True  # the sink (off the map) reads as an obstacle in the LSFV
-            self.target_cell[i] = tgt_cells
-            self.target_xy[i, :, 0], self.target_xy[i, :, 1] = np.divmod(tgt_cells, ny)
-            self.target_at[i] = -1
-            self.target_at[i, tgt_cells] = np.arange(T)
-            # cells within d_safe of an obstacle (Eq. 5); off-map neighbours (the sink) are no obstacle
-            self.collide[i, :C] = np.append(self.true_obstacles[i, :C], False)[self._dsafe_table].any(axis=1)
+        layout = np.stack([self.rngs[i].choice(self._placeable, size=n_obs + T, replace=False) for i in idx])
+        self._set_obstacles(idx, layout[:, :n_obs])
+        tgt_cells = layout[:, n_obs:]
+        self.target_cell[idx] = tgt_cells
+        self.target_xy[idx] = self._cell_xy[tgt_cells]
+        self.target_at[idx] = -1
+        self.target_at[idx[:, None], tgt_cells] = np.arange(T)[None, :]
         self.belief[idx] = cfg.prior
         self.entropy_map[idx] = float(entropy(np.float64(cfg.prior)))
         self.total_entropy[idx] = self.entropy_map[idx, :C].sum(axis=1)
@@ -256,6 +262,7 @@ class METSCore:
         self.known_obstacles[idx[:, None], win[None, :]] = self.true_obstacles[idx[:, None], win[None, :]]
         self.known_obstacles[idx, C] = True
         self._update_report_prob(idx)
+        self._update_obstacle_views(idx)
         self._win_cells = self._win_table[self.uav_cell] + self._row_offset
 
     def place(self, i: int, *, obstacles=None, targets=None, uavs=None) -> None:
@@ -279,10 +286,7 @@ class METSCore:
 
         if obstacles is not None:
             _, ocells = cells_of("obstacles", obstacles)
-            self.true_obstacles[i] = False
-            self.true_obstacles[i, ocells] = True
-            self.true_obstacles[i, C] = True
-            self.collide[i, :C] = np.append(self.true_obstacles[i, :C], False)[self._dsafe_table].any(axis=1)
+            self._set_obstacles(np.array([i]), ocells[None, :])
         if targets is not None:
             txy, tcells = cells_of("targets", targets, self.n_targets)
             if len(set(tcells.tolist())) != len(tcells) or self.true_obstacles[i, tcells].any():
@@ -301,6 +305,7 @@ class METSCore:
         self.known_obstacles[i, win] = self.true_obstacles[i, win]
         self.known_obstacles[i, C] = True
         self._update_report_prob(np.array([i]))
+        self._update_obstacle_views(np.array([i]))
         self._win_cells = self._win_table[self.uav_cell] + self._row_offset
 
     # ------------------------------------------------------------------ one step
@@ -340,8 +345,7 @@ class METSCore:
         coll = self._collide_flat[cell + off[:, 0]]
 
         # 2. GCLA local ascent (Eq. 15), before the scans
-        if cfg.gcla and cfg.ascent_steps > 0:
-            self._ascent()
+        ascended = cfg.gcla and cfg.ascent_steps > 0 and self._ascent()
 
         # 3. scans (Eq. 2), UAV by UAV so that two UAVs over a cell give two updates
         D = self.disc_size
@@ -366,8 +370,15 @@ class METSCore:
                 num = lr[:, u] * bb
                 post = num / (num + (1.0 - bb))
                 bflat[idx] = np.minimum(np.maximum(post, lo, out=post), hi, out=post)
+        # obstacles within a UAV's LSFV window become known to all (only UAVs that see one do any work)
+        self._win_cells = self._win_table[cell] + off  # (B, U, W), for the LSFV
+        sees = self._sees_flat[cell + off[:, 0]]
+        if sees.any():
+            self._discover_obstacles(sees)
         flat = cells.reshape(-1)
-        self._entropy_flat[flat] = entropy(bflat[flat])
+        h = entropy(bflat[flat])
+        self._entropy_flat[flat] = h
+        self._lsfv_flat[flat] = np.where(self._known_flat[flat], -1.0, h)
         new_total = self.entropy_map[:, :C].sum(axis=1)
         info_gain = self.total_entropy - new_total  # J_E, Eq. 13
         self.total_entropy = new_total
@@ -375,14 +386,11 @@ class METSCore:
         now = self.scanned_now
         now.fill(False)
         self._scanned_now_flat[flat] = True
-        self._win_cells = win = self._win_table[cell] + off  # (B, U, W): obstacles in the LSFV become known
-        self._known_flat[win] = self._true_obs_flat[win]
 
         # 4. events: first search, search again, false alarm (Eq. 11), on cells scanned this step
-        above = self.belief > cfg.confirm_threshold
+        eps = cfg.confirm_threshold
         tflat = self.target_cell + off[:, 0]
-        above_flat = above.reshape(-1)
-        seen = above_flat[tflat] & self._scanned_now_flat[tflat]
+        seen = (bflat[tflat] > eps) & self._scanned_now_flat[tflat]
         if seen.any():
             first = seen & ~self.found
             again = seen & self.found & self.awaiting_research
@@ -396,15 +404,7 @@ class METSCore:
             n_first, n_again = first.sum(1), again.sum(1)
         else:
             n_first = n_again = self._zeros_int
-        rise = above & ~self.above
-        self.above = above
-        if rise.any():
-            rise &= now
-            rise &= self.target_at < 0
-            rise[:, C] = False
-            n_false = rise.sum(1)
-        else:
-            n_false = self._zeros_int
+        n_false = self._false_alarms(flat, ascended)
 
         # 5. targets react (escape state machine)
         self._targets_react(draws[:, self.n_uavs * D :])
@@ -429,7 +429,7 @@ class METSCore:
         k = self.t[:, None] - self.first_search_step  # steps since the first search
         active = self.found & (k >= 1) & (k <= cfg.ascent_steps)
         if not active.any():
-            return
+            return False
         lo, hi = self._clip
         for j in np.flatnonzero(active.any(axis=0)):  # targets in index order; copies batched
             rows = np.flatnonzero(active[:, j])
@@ -439,6 +439,78 @@ class METSCore:
             self.belief[r2, area] = np.minimum(np.maximum(cfg.p_max + self.belief[r2, area] * factor, lo), hi)
         self.entropy_map[:] = entropy(self.belief)
         self.total_entropy = self.entropy_map[:, :C].sum(axis=1)
+        self.lsfv_values[:] = np.where(self.known_obstacles, -1.0, self.entropy_map)
+        return True
+
+    def _set_obstacles(self, idx: np.ndarray, cells: np.ndarray) -> None:
+        """Put obstacles on ``cells`` (k, n) of copies ``idx`` (k,), with the maps derived from them."""
+        C = self.n_cells
+        rows = idx[:, None, None]
+        self.true_obstacles[idx] = False
+        self.true_obstacles[idx[:, None], cells] = True
+        self.true_obstacles[idx, C] = True  # the sink (off the map) reads as an obstacle in the LSFV
+        # the neighbourhoods are symmetric: a cell is within d_safe of (sees) an obstacle iff the obstacle's
+        # d_safe disc (LSFV window) holds the cell; off-map neighbours map to the sink, cleared after
+        self.collide[idx] = False
+        self.collide[rows, self._dsafe_table[cells]] = True  # Eq. 5
+        self.collide[idx, C] = False
+        if cells.shape[1] > self.obstacle_cells.shape[1]:  # place() may lay more obstacles than configured
+            grown = np.full((self.n_copies, cells.shape[1]), C, dtype=np.int64)
+            grown[:, : self.obstacle_cells.shape[1]] = self.obstacle_cells
+            self.obstacle_cells = grown
+        self.obstacle_cells[idx] = C
+        self.obstacle_cells[idx[:, None], np.arange(cells.shape[1])[None, :]] = cells
+
+    def _false_alarms(self, flat: np.ndarray, ascended: bool) -> np.ndarray:
+        """Per copy: cells without a target, scanned this step, with b > ε now and b <= ε at the step's start.
+
+        Beliefs change only where scanned, unless the GCLA ascent ran: then the whole map is compared.
+        """
+        C, eps = self.n_cells, self.config.confirm_threshold
+        if ascended:
+            above = self.belief > eps
+            rise = above & ~self.above & self.scanned_now & (self.target_at < 0)
+            rise[:, C] = False
+            self.above[...] = above
+            return rise.sum(1)
+        now_above = self._belief_flat[flat] > eps
+        risen = flat[now_above & ~self._above_flat[flat]]
+        self._above_flat[flat] = now_above  # a cell listed twice has one belief: the same value twice
+        if not risen.size:
+            return self._zeros_int
+        risen = np.unique(risen)
+        risen = risen[(self._target_at_flat[risen] < 0) & (risen % (C + 1) != C)]
+        return np.bincount(risen // (C + 1), minlength=self.n_copies)
+
+    def _update_obstacle_views(self, idx: np.ndarray) -> None:
+        """The LSFV values of copies ``idx`` (H(b), or -1 for known obstacles and the sink), and where an
+        unknown obstacle can be seen from (obstacle and window are symmetric: a cell sees an obstacle iff
+        the obstacle's window holds the cell)."""
+        self.lsfv_values[idx] = np.where(self.known_obstacles[idx], -1.0, self.entropy_map[idx])
+        self._refresh_sees_unknown(idx)
+
+    def _refresh_sees_unknown(self, idx: np.ndarray) -> None:
+        C = self.n_cells
+        cells = self.obstacle_cells[idx]
+        unknown = ~self.known_obstacles[idx[:, None], cells]  # the sink padding is "known"
+        self.sees_unknown[idx] = False
+        rows = np.broadcast_to(idx[:, None], cells.shape)[unknown]
+        self.sees_unknown[rows[:, None], self._win_table_ext[cells[unknown]]] = True
+        self.sees_unknown[idx, C] = False
+
+    def _discover_obstacles(self, sees: np.ndarray) -> None:
+        """Obstacles within the LSFV window of a UAV standing where ``sees`` (n_copies, n_uavs) says one can
+        be seen become known to all (SPEC §2 phase 3)."""
+        b, u = np.nonzero(sees)
+        cells = self.obstacle_cells[b]  # (k, K)
+        d = np.abs(self._cell_xy_ext[cells] - self.uav_xy[b, u][:, None, :]).max(axis=-1)
+        new = (d <= self.config.obstacle_radius) & ~self.known_obstacles[b[:, None], cells]
+        if not new.any():
+            return
+        rows = np.broadcast_to(b[:, None], cells.shape)[new]
+        self.known_obstacles[rows, cells[new]] = True
+        self.lsfv_values[rows, cells[new]] = -1.0
+        self._refresh_sees_unknown(np.unique(rows))
 
     def _update_report_prob(self, idx=None) -> None:
         """P(report "target") per cell: p over a stationary target, escape_detect_prob over an escaping one
@@ -471,21 +543,8 @@ class METSCore:
             return
         old_cells = self.target_cell.copy()
         movers = esc & self.escape_moving & (self.escape_left > 0)
-        for j in np.flatnonzero(movers.any(axis=0)):  # one target at a time: targets block each other
-            rows = np.flatnonzero(movers[:, j])  # the copies where target j moves
-            new = self.target_xy[rows, j] + self.escape_dir[rows, j]
-            inside = (new[:, 0] >= 0) & (new[:, 0] < self.nx) & (new[:, 1] >= 0) & (new[:, 1] < self.ny)
-            ncell = np.where(inside, new[:, 0] * self.ny + new[:, 1], self.n_cells)
-            blocked = ~inside | self.true_obstacles[rows, ncell] | (self.target_at[rows, ncell] >= 0)
-            stop, go = rows[blocked], rows[~blocked]
-            self.escape_left[stop, j] = 0  # a blocked move ends the escape early
-            if go.size:
-                self.target_at[go, self.target_cell[go, j]] = -1
-                self.target_xy[go, j] = new[~blocked]
-                self.target_cell[go, j] = ncell[~blocked]
-                self.target_at[go, ncell[~blocked]] = j
-                moved_off = self.found[go, j] & (ncell[~blocked] != self.last_search_cell[go, j])
-                self.awaiting_research[go, j] |= moved_off
+        if movers.any():
+            self._move_targets(movers)
         self.escape_left[esc] = np.maximum(self.escape_left[esc] - 1, 0)
         self.target_state[esc & (self.escape_left == 0)] = STATIONARY
         # the report probabilities follow the targets (old cells first: a target may move into one)
@@ -493,6 +552,49 @@ class METSCore:
         self.report_prob[self._rows, self.target_cell] = np.where(
             self.target_state == ESCAPING, cfg.escape_detect_prob, cfg.sensor_p
         )
+
+    def _move_targets(self, movers: np.ndarray) -> None:
+        """Move the ``movers`` (n_copies, n_targets) one cell along their escape direction, one target at a
+        time in index order: a move into the border, an obstacle or another target ends that escape.
+
+        The order matters only where movers interact (one moving into a cell another leaves or enters).
+        Those few are moved one at a time; every other mover is moved in one batched step, which gives
+        the same result since no other target enters its old or new cell this step.
+        """
+        C = self.n_cells
+        rows = self._rows
+        new = self.target_xy + self.escape_dir  # (B, T, 2)
+        inside = (new[..., 0] >= 0) & (new[..., 0] < self.nx) & (new[..., 1] >= 0) & (new[..., 1] < self.ny)
+        ncell = np.where(inside, new[..., 0] * self.ny + new[..., 1], C)
+        occupant = self.target_at[rows, ncell]  # the target now standing there (-1: none; the sink has none)
+        occupant_moves = (occupant >= 0) & np.take_along_axis(movers, np.maximum(occupant, 0), axis=1)
+        # blocked whatever the order: off the map, an obstacle, or a target that does not move this step
+        blocked = movers & (~inside | self.true_obstacles[rows, ncell] | ((occupant >= 0) & ~occupant_moves))
+        free = movers & ~blocked
+        others = ~np.eye(self.n_targets, dtype=bool)[None]
+        pair = free[:, :, None] & free[:, None, :] & others  # (B, j, k): two free movers
+        same_new = ((ncell[:, :, None] == ncell[:, None, :]) & pair).any(axis=2)
+        targeted = ((self.target_cell[:, :, None] == ncell[:, None, :]) & pair).any(axis=2)  # j's cell is k's goal
+        ordered = free & (occupant_moves | same_new | targeted)
+        simple = free & ~ordered
+        self.escape_left[blocked] = 0  # a blocked move ends the escape early
+        if simple.any():
+            b, j = np.nonzero(simple)
+            self._apply_moves(b, j, new[b, j], ncell[b, j])
+        for j in np.flatnonzero(ordered.any(axis=0)):  # the interacting few, in target order
+            b = np.flatnonzero(ordered[:, j])
+            stop = self.target_at[b, ncell[b, j]] >= 0
+            self.escape_left[b[stop], j] = 0
+            go = b[~stop]
+            if go.size:
+                self._apply_moves(go, np.full(go.size, j), new[go, j], ncell[go, j])
+
+    def _apply_moves(self, b: np.ndarray, j: np.ndarray, xy: np.ndarray, cells: np.ndarray) -> None:
+        self.target_at[b, self.target_cell[b, j]] = -1
+        self.target_xy[b, j] = xy
+        self.target_cell[b, j] = cells
+        self.target_at[b, cells] = j
+        self.awaiting_research[b, j] |= self.found[b, j] & (cells != self.last_search_cell[b, j])
 
     # ------------------------------------------------------------------ observations (SPEC §3)
     def observations(self) -> np.ndarray:
@@ -507,7 +609,7 @@ class METSCore:
         out = np.empty((B, U, self.config.obs_size), dtype=np.float32)
         out[:, :, :C] = self.belief[:, None, :C]
         win = self._win_cells
-        out[:, :, C : C + W] = np.where(self._known_flat[win], -1.0, self._entropy_flat[win])
+        out[:, :, C : C + W] = self._lsfv_flat[win]
         pos = C + W
         if self.config.gcla:
             out[:, :, pos : pos + 9] = (self.entropy_map[:, :C] @ self._zones)[:, None, :]
