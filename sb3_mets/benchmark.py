@@ -179,7 +179,7 @@ def _native_memory(copies: int, env_kwargs: dict) -> dict[str, float]:
 def _print_row(row: dict[str, Any]) -> None:
     spread = f"(min {min(row['repeats']):,.0f}, max {max(row['repeats']):,.0f})"
     print(
-        f"  {row['path']:12s} copies {row['copies']:4d}   {row['agent_steps_per_s']:12,.0f} agent-steps/s   {spread}",
+        f"  {row['path']:20s} copies {row['copies']:4d}   {row['agent_steps_per_s']:12,.0f} agent-steps/s   {spread}",
         flush=True,
     )
 
@@ -198,7 +198,7 @@ def _zoo_hyperparams(algo: str) -> dict[str, Any]:
     return hp
 
 
-def bench_train(algo: str, repeats: int, rollouts: int = 2) -> tuple[float, list[float]]:
+def bench_train(algo: str, repeats: int, rollouts: int = 2, vec_env: str = "native") -> tuple[float, list[float]]:
     """Agent-steps/s of ``learn()`` with the default zoo config, over ``rollouts`` rollouts per repeat."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import make_vec_env
@@ -209,7 +209,7 @@ def bench_train(algo: str, repeats: int, rollouts: int = 2) -> tuple[float, list
     hp.pop("policy", None)
     rates = []
     for r in range(repeats + 1):  # the first run warms up
-        venv = make_vec_env(n_envs, seed=r, **env_kwargs)
+        venv = make_vec_env(n_envs, seed=r, vec_env=vec_env, **env_kwargs)
         model = ALGOS[algo]("MAPPOPolicy", venv, seed=r, **hp)
         steps = rollouts * model.n_steps * venv.num_envs
         t0 = time.perf_counter()
@@ -224,17 +224,19 @@ def bench_train(algo: str, repeats: int, rollouts: int = 2) -> tuple[float, list
 def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("mappo", "ets_mappo")) -> list[dict]:
     rows = []
     for algo in algos:
-        median, rates = bench_train(algo, repeats)
-        rows.append(
-            {
-                "benchmark": "train",
-                "path": algo,
-                "copies": _zoo_hyperparams(algo).get("n_envs", 1),
-                "agent_steps_per_s": median,
-                "repeats": rates,
-            }
-        )
-        _print_row(rows[-1])
+        for kind in ("supersuit", "native"):
+            median, rates = bench_train(algo, repeats, vec_env=kind)
+            copies = _zoo_hyperparams(algo).get("n_envs", 1)
+            rows.append(
+                {
+                    "benchmark": "train",
+                    "path": f"{algo}/{kind}",
+                    "copies": copies,
+                    "agent_steps_per_s": median,
+                    "repeats": rates,
+                }
+            )
+            _print_row(rows[-1])
     return rows
 
 
