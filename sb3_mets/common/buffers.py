@@ -43,7 +43,7 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
     :param chunk_length: Y, steps per chunk; ``buffer_size`` must be a multiple of it
     :param critic_state_shape: per-sample shape of the critic state, or None for a feed-forward critic
     :param group_size: G, consecutive slots that share one critic (and one critic state); ``n_envs`` must be
-        a multiple of it
+        a multiple of it. With G > 1 minibatches carry the ``"state"`` image of each group's first slot only.
     """
 
     def __init__(
@@ -62,6 +62,8 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
         if group_size < 1 or n_envs % group_size:
             raise ValueError(f"n_envs={n_envs} is not a multiple of group_size={group_size}.")
         self.group_size = group_size
+        #: observation keys only the group's critic reads: served for the group's first slot only
+        self.leader_keys = ("state",) if group_size > 1 else ()
         if chunk_length < 1 or buffer_size % chunk_length:
             raise ValueError(
                 f"n_steps={buffer_size} and chunk_length={chunk_length} are invalid; allowed: n_steps a multiple of "
@@ -113,8 +115,12 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
             states = None
             if chunked and self.critic_states is not None:
                 states = self.to_torch(self.critic_states[k, group])
+            # a group's critic reads only its first slot's state image: gather no more (it is most of the data)
             yield ChunkSamples(
-                observations={key: self.to_torch(obs[t, e]) for key, obs in self.observations.items()},
+                observations={
+                    key: self.to_torch(obs[t[..., :1], e[..., :1]] if key in self.leader_keys else obs[t, e])
+                    for key, obs in self.observations.items()
+                },
                 actions=self.to_torch(self.actions[t, e]),
                 old_log_prob=self.to_torch(self.log_probs[t, e]),
                 old_values_norm=self.to_torch(self.values_norm[t, e]),

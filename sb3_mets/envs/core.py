@@ -620,6 +620,20 @@ class METSCore:
             out[:, :, pos + 2 * U :] = np.eye(U, dtype=np.float32)
         return out
 
+    def _fill_common_planes(self, out: np.ndarray, uav_planes: int) -> None:
+        """Write the planes every UAV shares into ``out`` (..., planes, C): belief, entropy, known obstacles
+        at 0-2, then (after ``uav_planes`` UAV planes) cells scanned, time left [, true targets]."""
+        C = self.n_cells
+        expand = (slice(None),) + (None,) * (out.ndim - 3)  # broadcast over a UAV axis when there is one
+        out[..., 0, :] = self.belief[:, :C][expand]
+        out[..., 1, :] = self.entropy_map[:, :C][expand]
+        out[..., 2, :] = self.known_obstacles[:, :C][expand]
+        k = 3 + uav_planes
+        out[..., k, :] = self.scanned[:, :C][expand]
+        out[..., k + 1, :] = (1.0 - self.t / self.config.max_steps)[expand + (None,)]
+        if self.config.privileged_state:
+            out[..., k + 2, :] = (self.target_at[:, :C] >= 0)[expand]
+
     def shared_state(self) -> np.ndarray:
         """The global state planes every UAV shares, (n_copies, 6, N_x, N_y) float32 (``state()``).
 
@@ -628,15 +642,10 @@ class METSCore:
         """
         B, C = self.n_copies, self.n_cells
         planes = 6 + (1 if self.config.privileged_state else 0)
-        out = np.zeros((B, planes, C), dtype=np.float32)
-        out[:, 0] = self.belief[:, :C]
-        out[:, 1] = self.entropy_map[:, :C]
-        out[:, 2] = self.known_obstacles[:, :C]
-        np.add.at(out[:, 3], (np.repeat(np.arange(B), self.n_uavs), self.uav_cell.ravel()), 1.0)
-        out[:, 4] = self.scanned[:, :C]
-        out[:, 5] = (1.0 - self.t / self.config.max_steps)[:, None]
-        if self.config.privileged_state:
-            out[:, 6] = self.target_at[:, :C] >= 0
+        out = np.empty((B, planes, C), dtype=np.float32)
+        self._fill_common_planes(out, uav_planes=1)
+        counts = np.bincount((self.uav_cell + self._row_offset[:, 0] // (C + 1) * C).ravel(), minlength=B * C)
+        out[:, 3] = counts.reshape(B, C)
         return out.reshape(B, planes, self.nx, self.ny)
 
     def agent_states(self) -> np.ndarray:
@@ -646,16 +655,14 @@ class METSCore:
         of time left; then the true targets when ``privileged_state``. Values lie in [0, 1].
         """
         B, U, C = self.n_copies, self.n_uavs, self.n_cells
-        shared = self.shared_state().reshape(B, -1, C)
         out = np.empty((B, U, self.config.state_channels, C), dtype=np.float32)
-        out[:, :, 0:3] = shared[:, None, 0:3]
+        self._fill_common_planes(out, uav_planes=2)
         out[:, :, 3:5] = 0.0
-        onehot = np.zeros((B, U, C), dtype=np.float32)
-        onehot[self._rows, np.arange(U)[None, :], self.uav_cell] = 1.0
-        out[:, :, 3] = onehot
-        if U > 1:
-            out[:, :, 4] = np.minimum(onehot[:, self._others].sum(axis=2), 1.0)
-        out[:, :, 5:] = shared[:, None, 4:]
+        rows, agents = self._rows, np.arange(U)[None, :]
+        out[rows, agents, 3, self.uav_cell] = 1.0  # this UAV
+        for j in range(U):  # the others: every UAV's cell, in every other UAV's image
+            others = np.arange(U) != j
+            out[rows, np.flatnonzero(others)[None, :], 4, self.uav_cell[:, j : j + 1]] = 1.0
         return out.reshape(B, U, -1, self.nx, self.ny)
 
     # ------------------------------------------------------------------ metrics and views

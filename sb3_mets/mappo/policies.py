@@ -51,7 +51,7 @@ class MAPPOPolicy(BasePolicy):
     :param ortho_init: orthogonal initialisation (gains sqrt(2) hidden, 0.01 policy head, 1 value head)
     :param feature_norm: LayerNorm on the actor's input (official MAPPO's feature normalization)
     :param optimizer_class: optimizer of both networks
-    :param optimizer_kwargs: its keyword arguments (default eps=1e-5, as official MAPPO)
+    :param optimizer_kwargs: its keyword arguments (default eps=1e-5, as official MAPPO, and foreach=True)
     """
 
     def __init__(
@@ -78,7 +78,8 @@ class MAPPOPolicy(BasePolicy):
             )
         if use_sde:
             raise ValueError("use_sde is not supported by MAPPO (discrete actions).")
-        optimizer_kwargs = {"eps": 1e-5} if optimizer_kwargs is None else optimizer_kwargs
+        # eps as official MAPPO; foreach: one batched update over the parameters (faster on CPU)
+        optimizer_kwargs = {"eps": 1e-5, "foreach": True} if optimizer_kwargs is None else optimizer_kwargs
         super().__init__(
             observation_space,
             action_space,
@@ -187,10 +188,18 @@ class MAPPOPolicy(BasePolicy):
         return (actions[0] if obs.ndim == 1 else actions), state
 
     def forward(self, obs: dict[str, th.Tensor], deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
-        """Actions and their log-probabilities (the critic runs separately, with its state)."""
-        dist = self.action_distribution(obs["obs"])
-        actions = dist.get_actions(deterministic=deterministic)
-        return actions, dist.log_prob(actions)
+        """Actions and their log-probabilities (the critic runs separately, with its state).
+
+        Samples from the logits directly (``torch.multinomial``, the generator SB3 seeds) rather than through
+        a ``torch.distributions`` object, whose construction and checks cost more than the actor itself at
+        rollout batch sizes.
+        """
+        log_probs = th.log_softmax(self.action_logits(obs["obs"]), dim=-1)
+        if deterministic:
+            actions = log_probs.argmax(dim=-1)
+        else:
+            actions = th.multinomial(log_probs.exp(), 1).squeeze(-1)
+        return actions, log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
 
     # ------------------------------------------------------------------ critic
     @property
