@@ -103,7 +103,6 @@ class METSCore:
         self._zones = zone_matrix(nx, ny)
         self._n_draws = U * self.disc_size + 2 * T  # values each copy draws per step
         self._rows = np.arange(B)[:, None]
-        self._rows3 = self._rows[:, :, None]
         self._others = np.array([[j for j in range(U) if j != i] for i in range(U)], dtype=np.intp).reshape(U, U - 1)
         self._base_cell = cfg.base[0] * ny + cfg.base[1]
         bx, by = cfg.base
@@ -179,26 +178,15 @@ class METSCore:
         self.rngs = [np.random.default_rng() for _ in range(B)]
         self._make_views()
 
-    _VIEWS = (
-        "_belief_flat",
-        "_entropy_flat",
-        "_true_obs_flat",
-        "_known_flat",
-        "_collide_flat",
-        "_scanned_flat",
-        "_scanned_now_flat",
-        "_report_flat",
-    )
-
     def _make_views(self) -> None:
-        """Flat views of the per-cell arrays (see step()); rebuilt after unpickling, which would split them."""
+        """Flat views (``*_flat``) of the per-cell arrays (see step()); rebuilt after unpickling, which would
+        split them from their arrays."""
         self._belief_flat = self.belief.reshape(-1)
         self._lsfv_flat = self.lsfv_values.reshape(-1)
         self._sees_flat = self.sees_unknown.reshape(-1)
         self._above_flat = self.above.reshape(-1)
         self._target_at_flat = self.target_at.reshape(-1)
         self._entropy_flat = self.entropy_map.reshape(-1)
-        self._true_obs_flat = self.true_obstacles.reshape(-1)
         self._known_flat = self.known_obstacles.reshape(-1)
         self._collide_flat = self.collide.reshape(-1)
         self._scanned_flat = self.scanned.reshape(-1)
@@ -207,7 +195,7 @@ class METSCore:
         self._win_cells = self._win_table[self.uav_cell] + self._row_offset
 
     def __getstate__(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if k not in self._VIEWS}
+        return {k: v for k, v in self.__dict__.items() if not k.endswith("_flat")}  # views: rebuilt on load
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
