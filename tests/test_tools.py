@@ -85,3 +85,26 @@ def test_benchmark_train_and_latency_functions(tmp_path):
 def test_benchmark_rejects_unknown_algo():
     proc = _run("sb3_mets.benchmark", "train", "--algo", "dqn")
     assert proc.returncode == 2 and "--algo 'dqn' is unknown" in proc.stderr
+
+
+def test_lawnmower_paths_cover_the_map_and_it_flies_them():
+    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs.core import _neighbour_table, _offsets_disc
+    from sb3_mets.heuristics import Lawnmower
+    from sb3_mets.heuristics.lawnmower import lawnmower_paths
+
+    for grid, uavs, radius in (((20, 20), 3, 2.0), ((13, 7), 2, 1.0), ((9, 9), 4, 0.0)):
+        paths = lawnmower_paths(grid, uavs, radius)
+        assert len(paths) == uavs
+        disc = _neighbour_table(grid[0], grid[1], _offsets_disc(radius))
+        covered = {int(c) for path in paths for x, y in path for c in disc[x * grid[1] + y]}
+        assert set(range(grid[0] * grid[1])) <= covered  # every cell falls in some footprint
+    venv = make_vec_env(2, seed=1000, max_steps=120)
+    planner = Lawnmower(venv)
+    obs = venv.reset()
+    for _ in range(120):
+        actions, _ = planner.predict(obs)
+        obs, _, dones, infos = venv.step(actions)
+    assert dones.all() and infos[0]["coverage_rate"] == 1.0  # the whole sweep fits in 120 steps
+    obs, _, _, _ = venv.step(planner.predict(obs)[0])  # a new episode restarts the sweep
+    assert (planner._progress <= 2).all()
