@@ -13,35 +13,18 @@ import csv
 import os
 import sys
 
-import numpy as np
-
-from sb3_mets.common.cli import StoreDict
-from sb3_mets.envs import METRIC_KEYS, parallel_env
+from sb3_mets.common.cli import CLIError, StoreDict
+from sb3_mets.common.evaluation import report_lines
+from sb3_mets.enjoy import fly, load_policy
+from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
 
 
 def run(policy: str, episodes: int, seed: int, out: str, env_kwargs: dict) -> list[dict]:
-    env = parallel_env(render_mode="rgb_array", **env_kwargs)
-    planner = PLANNERS[policy](env, seed=seed) if policy == "random" else PLANNERS[policy](env)
-    results = []
-    for ep in range(episodes):
-        obs, _ = env.reset(seed=seed + ep)
-        while env.agents:
-            obs, _, _, _, infos = env.step(planner.act_dict(obs))
-        metrics = infos[env.possible_agents[0]]
-        results.append(metrics)
-        print(f"episode {ep + 1:3d}  " + "  ".join(f"{k} {_fmt(metrics[k])}" for k in METRIC_KEYS), flush=True)
-        if ep == 0:
-            import matplotlib.image
-
-            os.makedirs(out, exist_ok=True)
-            matplotlib.image.imsave(os.path.join(out, "final_state.png"), env.render())
-    env.close()
-    return results
-
-
-def _fmt(v) -> str:
-    return f"{v:.3f}" if isinstance(v, float) else str(v)
+    """Fly planner ``policy`` for ``episodes`` episodes (seeds ``seed + i``); the first one's last step goes
+    to ``out/final_state.png``. Returns the episodes' metrics."""
+    planner, kwargs = load_policy(policy, None, env_kwargs, seed=seed)
+    return fly(planner, kwargs, episodes, seed, picture=os.path.join(out, "final_state.png"))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,13 +39,11 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
     try:
         results = run(args.policy, args.episodes, args.seed, args.out, args.env_kwargs)
-    except ValueError as err:  # an invalid scenario value: the config names it
+    except (ValueError, CLIError) as err:  # an invalid scenario value: the config names it
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"\n{args.policy} on METS-v0 over {args.episodes} episodes (mean ± std):")
-    for k in METRIC_KEYS:
-        values = np.array([r[k] for r in results], dtype=np.float64)
-        print(f"  {k:15s} {values.mean():9.3f} ± {values.std():.3f}")
+    print(f"{args.policy} on METS-v0 over {args.episodes} episodes from seed {args.seed}:")
+    print("\n".join(report_lines(results)))
     with open(os.path.join(args.out, "metrics.csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=["episode", *METRIC_KEYS])
         writer.writeheader()

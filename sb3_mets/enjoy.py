@@ -61,12 +61,20 @@ def _batch(obs: dict, agents: list[str]):
 
 
 def fly(
-    policy, env_kwargs: dict, episodes: int, seed: int, deterministic: bool = True, gif: str | None = None, fps: int = 5
+    policy,
+    env_kwargs: dict,
+    episodes: int,
+    seed: int,
+    deterministic: bool = True,
+    gif: str | None = None,
+    fps: int = 5,
+    picture: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run ``episodes`` episodes with the PettingZoo env; frames of the first go to ``gif``."""
+    """Run ``episodes`` episodes with the PettingZoo env; frames of the first go to ``gif``, its last frame
+    to ``picture`` (PNG)."""
     from sb3_mets.envs import mets_v0
 
-    env = mets_v0.parallel_env(render_mode="rgb_array" if gif else None, **env_kwargs)
+    env = mets_v0.parallel_env(render_mode="rgb_array" if gif or picture else None, **env_kwargs)
     results, frames = [], []
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
@@ -78,6 +86,11 @@ def fly(
             obs, _, _, _, infos = env.step(dict(zip(agents, np.asarray(actions).reshape(-1).tolist())))
             if gif and ep == 0:
                 frames.append(env.render())
+        if picture and ep == 0:
+            import matplotlib.image
+
+            os.makedirs(os.path.dirname(os.path.abspath(picture)), exist_ok=True)
+            matplotlib.image.imsave(picture, frames[-1] if gif else env.render())
         results.append(infos[agents[0]])
     if gif:
         from PIL import Image
@@ -90,9 +103,8 @@ def fly(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.evaluation import summarize
+    from sb3_mets.common.evaluation import report_lines
     from sb3_mets.common.run_files import find_model
-    from sb3_mets.envs import METRIC_KEYS
 
     parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
     parser.add_argument("--algo", default="ets_mappo", help="algorithm of the model, or a planner")
@@ -126,14 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     source = model_path or "planner"
     print(f"{args.algo} ({source}) on METS-v0 {env_kwargs}, {args.episodes} episodes from seed {args.seed}:")
-    for i, r in enumerate(results):
-        print(
-            f"  episode {i + 1:3d}  "
-            + "  ".join(f"{k} {r[k]:.3f}" if isinstance(r[k], float) else f"{k} {r[k]}" for k in METRIC_KEYS)
-        )
-    print("mean ± std:")
-    for k, (m, s) in summarize(results).items():
-        print(f"  {k:15s} {m:9.3f} ± {s:.3f}")
+    print("\n".join(report_lines(results)))
     if gif:
         print(f"wrote {gif}")
     return 0

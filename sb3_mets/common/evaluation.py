@@ -12,7 +12,7 @@ import numpy as np
 
 from sb3_mets.envs.core import METRIC_KEYS
 
-__all__ = ["evaluate_team", "summarize"]
+__all__ = ["evaluate_team", "summarize", "report_lines"]
 
 
 def evaluate_team(
@@ -55,3 +55,15 @@ def evaluate_team(
 def summarize(results: list[dict[str, float]]) -> dict[str, tuple[float, float]]:
     """Mean and standard deviation of each metric."""
     return {k: (float(np.mean([r[k] for r in results])), float(np.std([r[k] for r in results]))) for k in METRIC_KEYS}
+
+
+def report_lines(results: list[dict[str, float]]) -> list[str]:
+    """Printable lines: one per episode with its metrics, then each metric's mean ± std."""
+
+    def fmt(v) -> str:
+        return f"{v:.3f}" if isinstance(v, float) else str(v)
+
+    lines = [f"  episode {i + 1:3d}  " + "  ".join(f"{k} {fmt(r[k])}" for k in METRIC_KEYS) for i, r in enumerate(results)]
+    lines.append("mean ± std:")
+    lines += [f"  {k:15s} {m:9.3f} ± {s:.3f}" for k, (m, s) in summarize(results).items()]
+    return lines

@@ -192,7 +192,6 @@ class METSCore:
         self._scanned_flat = self.scanned.reshape(-1)
         self._scanned_now_flat = self.scanned_now.reshape(-1)
         self._report_flat = self.report_prob.reshape(-1)
-        self._win_cells = self._win_table[self.uav_cell] + self._row_offset
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if not k.endswith("_flat")}  # views: rebuilt on load
@@ -251,7 +250,6 @@ class METSCore:
         self.known_obstacles[idx, C] = True
         self._update_report_prob(idx)
         self._update_obstacle_views(idx)
-        self._win_cells = self._win_table[self.uav_cell] + self._row_offset
 
     def place(self, i: int, *, obstacles=None, targets=None, uavs=None) -> None:
         """Lay out copy ``i`` by hand (for crafted scenarios, tests and tools), after :meth:`reset`.
@@ -294,7 +292,6 @@ class METSCore:
         self.known_obstacles[i, C] = True
         self._update_report_prob(np.array([i]))
         self._update_obstacle_views(np.array([i]))
-        self._win_cells = self._win_table[self.uav_cell] + self._row_offset
 
     # ------------------------------------------------------------------ one step
     def check_actions(self, actions) -> np.ndarray:
@@ -359,7 +356,6 @@ class METSCore:
                 post = num / (num + (1.0 - bb))
                 bflat[idx] = np.minimum(np.maximum(post, lo, out=post), hi, out=post)
         # obstacles within a UAV's LSFV window become known to all (only UAVs that see one do any work)
-        self._win_cells = self._win_table[cell] + off  # (B, U, W), for the LSFV
         sees = self._sees_flat[cell + off[:, 0]]
         if sees.any():
             self._discover_obstacles(sees)
@@ -596,7 +592,7 @@ class METSCore:
         W = self.window_size
         out = np.empty((B, U, self.config.obs_size), dtype=np.float32)
         out[:, :, :C] = self.belief[:, None, :C]
-        win = self._win_cells
+        win = self._win_table[self.uav_cell] + self._row_offset  # (B, U, W) flat cells of each LSFV
         out[:, :, C : C + W] = self._lsfv_flat[win]
         pos = C + W
         if self.config.gcla:

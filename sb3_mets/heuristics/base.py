@@ -75,10 +75,3 @@ class HeuristicPolicy:
 
     def _act(self, flat: np.ndarray) -> np.ndarray:
         raise NotImplementedError
-
-    def act_dict(self, observations: dict) -> dict:
-        """Actions for a PettingZoo parallel env's observation dict (agents in order)."""
-        agents = list(observations)
-        batch = [observations[a]["obs"] if isinstance(observations[a], dict) else observations[a] for a in agents]
-        actions, _ = self.predict(np.stack(batch))
-        return {a: int(x) for a, x in zip(agents, actions)}
