@@ -3,12 +3,22 @@
 from __future__ import annotations
 
 from sb3_mets.heuristics import PLANNERS
+from sb3_mets.iql import IQL
+from sb3_mets.maddpg import MADDPG, MATD3
 from sb3_mets.mappo import MAPPO_VARIANTS
+from sb3_mets.qmix import QMIX
+
+#: the paper's baseline learners (SPEC §5): GCLA off
+BASELINES = {"iql": IQL, "qmix": QMIX, "maddpg": MADDPG, "matd3": MATD3}
 
 #: learners: name -> SB3 algorithm class
-ALGOS = dict(MAPPO_VARIANTS)
+ALGOS = {**MAPPO_VARIANTS, **BASELINES}
 
-#: env values a learner needs (the MAPPO family's centralized critic reads the Dict "state")
-ALGO_ENV_KWARGS = {name: {"obs_type": "dict", "gcla": cls.gcla} for name, cls in MAPPO_VARIANTS.items()}
+#: env values a learner needs: the learners that read the global state need the Dict observation; IQL reads
+#: only each UAV's own (flat) observation
+ALGO_ENV_KWARGS = {
+    **{name: {"obs_type": "dict", "gcla": cls.gcla} for name, cls in MAPPO_VARIANTS.items()},
+    **{name: {"obs_type": "dict" if cls.uses_state else "flat", "gcla": False} for name, cls in BASELINES.items()},
+}
 
-__all__ = ["ALGOS", "ALGO_ENV_KWARGS", "PLANNERS"]
+__all__ = ["ALGOS", "ALGO_ENV_KWARGS", "BASELINES", "PLANNERS"]

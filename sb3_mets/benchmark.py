@@ -199,25 +199,33 @@ def _zoo_hyperparams(algo: str) -> dict[str, Any]:
 
 
 def bench_train(algo: str, repeats: int, rollouts: int = 2, vec_env: str = "native") -> tuple[float, list[float]]:
-    """Agent-steps/s of ``learn()`` with the default zoo config, over ``rollouts`` rollouts per repeat."""
+    """Agent-steps/s of ``learn()`` with the default zoo config: ``rollouts`` rollouts per repeat (on-policy), or
+    as many agent-steps of learning after a short warm-up that fills the replay (off-policy: the random
+    warm-up steps of ``learning_starts`` are not timed)."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import make_vec_env
 
     hp = _zoo_hyperparams(algo)
     n_envs = hp.pop("n_envs", 1)
     env_kwargs = {**(hp.pop("env_kwargs", None) or {}), **{k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}}
-    hp.pop("policy", None)
+    policy = hp.pop("policy")
+    off_policy = "learning_starts" in hp
+    if off_policy:
+        hp["learning_starts"] = 100 * n_envs * 3  # 100 VecEnv steps of warm-up (3 UAVs)
     rates = []
     for r in range(repeats + 1):  # the first run warms up
         venv = make_vec_env(n_envs, seed=r, vec_env=vec_env, **env_kwargs)
-        model = ALGOS[algo]("MAPPOPolicy", venv, seed=r, **hp)
-        steps = rollouts * model.n_steps * venv.num_envs
+        model = ALGOS[algo](policy, venv, seed=r, **hp)
+        steps = rollouts * 200 * venv.num_envs if off_policy else rollouts * model.n_steps * venv.num_envs
+        if off_policy:
+            model.learn(hp["learning_starts"])
+        start = model.num_timesteps
         t0 = time.perf_counter()
-        model.learn(steps)
+        model.learn(steps, reset_num_timesteps=not off_policy)
         dt = time.perf_counter() - t0
         venv.close()
         if r:
-            rates.append(model.num_timesteps / dt)
+            rates.append((model.num_timesteps - start) / dt)
     return statistics.median(rates), rates
 
 

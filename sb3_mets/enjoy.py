@@ -19,7 +19,7 @@ import numpy as np
 
 from sb3_mets.common.cli import CLIError, StoreDict
 
-__all__ = ["fly", "load_policy", "main"]
+__all__ = ["fly", "load_policy", "add_policy_arguments", "policy_from_arguments", "main"]
 
 
 def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], seed: int = 0):
@@ -102,35 +102,48 @@ def fly(
     return results
 
 
-def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.evaluation import report_lines
-    from sb3_mets.common.run_files import find_model
-
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
+def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int) -> None:
+    """The flags that pick a model (or planner) and the episodes to fly, shared by ``enjoy`` and ``evaluate``."""
     parser.add_argument("--algo", default="ets_mappo", help="algorithm of the model, or a planner")
     parser.add_argument("--env", default="METS-v0", help="env id")
     parser.add_argument("-f", "--folder", default="logs", help="log folder of the runs")
     parser.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
     parser.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
     parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
-    parser.add_argument("--episodes", type=int, default=5, help="episodes to fly")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode")
+    parser.add_argument("--episodes", type=int, default=episodes, help="episodes to fly")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i: seed + i)")
     parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
-    parser.add_argument("--gif", default=None, help="write the first episode as an animated GIF here")
-    parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
-    args = parser.parse_args(argv)
+
+
+def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace):
+    """(policy, env kwargs, model path or None) for parsed :func:`add_policy_arguments` flags; raises CLIError."""
+    from sb3_mets.algos import ALGOS, PLANNERS
+    from sb3_mets.common.run_files import find_model
+
+    if args.algo not in ALGOS and args.algo not in PLANNERS:
+        raise CLIError(f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")
     if args.env != "METS-v0":
         parser.error(f"--env {args.env!r} is unknown; allowed: METS-v0.")
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
-    try:
-        from sb3_mets.algos import PLANNERS
+    model_path = args.model
+    if args.algo not in PLANNERS and model_path is None:
+        model_path = find_model(args.algo, args.folder, args.env, args.exp_id, args.load_best)
+    policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=args.seed)
+    return policy, env_kwargs, model_path
 
-        model_path = args.model
-        if args.algo not in PLANNERS and model_path is None:
-            model_path = find_model(args.algo, args.folder, args.env, args.exp_id, args.load_best)
-        policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=args.seed)
+
+def main(argv: list[str] | None = None) -> int:
+    from sb3_mets.common.evaluation import report_lines
+
+    parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
+    add_policy_arguments(parser, episodes=5)
+    parser.add_argument("--gif", default=None, help="write the first episode as an animated GIF here")
+    parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
+    args = parser.parse_args(argv)
+    try:
+        policy, env_kwargs, model_path = policy_from_arguments(parser, args)
         gif = None if args.no_render else args.gif
         results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic, gif)
     except (CLIError, ValueError) as err:

@@ -6,13 +6,14 @@ team episode N_u times. This counts the episodes of env copies and returns their
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from sb3_mets.envs.core import METRIC_KEYS
 
-__all__ = ["evaluate_team", "summarize", "report_lines"]
+__all__ = ["evaluate_team", "summarize", "report_lines", "mean_ci"]
 
 
 def evaluate_team(
@@ -52,9 +53,28 @@ def evaluate_team(
     return results
 
 
+def _t95(n: int) -> float:
+    """Student-t 97.5% quantile for n - 1 degrees of freedom (a table: no SciPy needed for this one number)."""
+    table = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228}
+    df = n - 1
+    if df < 1:
+        return math.nan
+    if df in table:
+        return table[df]
+    return 1.96 + 2.4 / df  # within 0.3% of the exact quantile for df > 10
+
+
+def mean_ci(values) -> tuple[float, float, float]:
+    """(mean, std, 95% half-width of the mean) of ``values`` (std with n - 1; NaN half-width for one value)."""
+    v = np.asarray(values, dtype=float)
+    n = len(v)
+    std = float(v.std(ddof=1)) if n > 1 else 0.0
+    return float(v.mean()), std, (_t95(n) * std / math.sqrt(n)) if n > 1 else math.nan
+
+
 def summarize(results: list[dict[str, float]]) -> dict[str, tuple[float, float]]:
-    """Mean and standard deviation of each metric."""
-    return {k: (float(np.mean([r[k] for r in results])), float(np.std([r[k] for r in results]))) for k in METRIC_KEYS}
+    """Mean and standard deviation (n - 1) of each metric."""
+    return {k: mean_ci([r[k] for r in results])[:2] for k in METRIC_KEYS}
 
 
 def report_lines(results: list[dict[str, float]]) -> list[str]:

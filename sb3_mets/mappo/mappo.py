@@ -33,6 +33,7 @@ from torch.nn import functional as F
 
 from sb3_mets.common.buffers import ChunkedDictRolloutBuffer
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.mets_model import METSModelMixin
 from sb3_mets.mappo.policies import MAPPOPolicy
 
 __all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO"]
@@ -40,7 +41,7 @@ __all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO"]
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
 
-class MAPPO(OnPolicyAlgorithm):
+class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     """Multi-agent PPO with a centralized critic (``mappo``: MLP critic, GCLA off).
 
     :param policy: ``"MAPPOPolicy"`` (alias ``"MultiInputPolicy"``) or a policy class
@@ -136,10 +137,7 @@ class MAPPO(OnPolicyAlgorithm):
         self.chunk_length = chunk_length
         self.noisy_rollouts = noisy_rollouts
         self.target_kl = target_kl
-        config = self._mets_config()
-        self.n_agents = n_agents if n_agents is not None else getattr(config, "n_uavs", None)
-        #: the METS scenario the model was made for (saved in the .zip; None for another env)
-        self.env_config = None if config is None else config.to_dict()
+        self._bind_mets_env(n_agents)
         self._check_values()
         if _init_setup_model:
             self._setup_model()
@@ -156,18 +154,6 @@ class MAPPO(OnPolicyAlgorithm):
             raise ValueError(f"{type(self).__name__}: " + "; ".join(problems) + ".")
         if self.env is not None:
             self._check_env_variant(self.env)
-
-    def _mets_config(self):
-        """The METS config behind ``self.env`` (None when there is no env or it is not a METS env)."""
-        from sb3_mets.envs import METSConfig
-
-        if self.env is None:
-            return None
-        try:
-            config = self.env.get_attr("config")[0]
-        except (AttributeError, IndexError):
-            return None
-        return config if isinstance(config, METSConfig) else None
 
     def _check_env_variant(self, env: VecEnv) -> None:
         """The GCLA rows of SPEC §5 name the env's mechanism: refuse a mismatch rather than mislabel a run."""
@@ -198,11 +184,7 @@ class MAPPO(OnPolicyAlgorithm):
         )
         self.policy = self.policy.to(self.device)
         if self.policy.team_critic:
-            if self.n_agents is None or self.n_envs % self.n_agents:
-                raise ValueError(
-                    f"A team critic needs n_agents (UAVs per env copy) dividing the {self.n_envs} VecEnv slots, got "
-                    f"n_agents={self.n_agents}; pass n_agents= or policy_kwargs={{'team_critic': False}}."
-                )
+            self._check_team_slots("a team critic (policy_kwargs={'team_critic': False} runs one per slot)")
             self.critic_group = self.n_agents
         else:
             self.critic_group = 1

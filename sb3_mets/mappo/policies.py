@@ -16,6 +16,8 @@ from torch import nn
 
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
 from sb3_mets.common.noisy import reset_noise
+from sb3_mets.common.policies import ObsActorMixin, obs_part
+from sb3_mets.common.team_state import team_state
 from sb3_mets.common.value_norm import ValueNorm
 
 __all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS"]
@@ -32,7 +34,7 @@ def _mlp(n_in: int, net_arch: list[int], activation_fn: type[nn.Module]) -> tupl
     return nn.Sequential(*layers), n_in
 
 
-class MAPPOPolicy(BasePolicy):
+class MAPPOPolicy(ObsActorMixin, BasePolicy):
     """Actor on ``obs["obs"]``, critic on ``obs["state"]``, each with its own Adam optimizer.
 
     :param observation_space: Dict with ``"obs"`` (flat Box) and ``"state"`` (C × N_x × N_y Box)
@@ -161,31 +163,10 @@ class MAPPOPolicy(BasePolicy):
         return self.action_net(self.actor_net(self.actor_norm(obs.float())))
 
     def _predict(self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False) -> th.Tensor:
-        obs = observation["obs"] if isinstance(observation, dict) else observation
+        obs = obs_part(observation)
         if deterministic:  # the mode, without building a distribution object
             return self.action_logits(obs).argmax(dim=-1)
         return self.action_distribution(obs).get_actions(deterministic=False)
-
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
-        """SB3's ``predict``, on the actor alone: ``observation`` is the Dict observation, or just its flat
-        ``"obs"`` part, for one UAV (obs_size,) or a batch (n, obs_size). Returns (actions, state).
-
-        A leaner path than ``BasePolicy.predict``, which converts the whole Dict (the state image too) and
-        switches training mode on every call: the actor reads only ``"obs"``, and has no layer whose behaviour
-        depends on the mode (the critic's noisy layers are not used here). This keeps a UAV's decision time
-        low (``python -m sb3_mets.benchmark latency``).
-        """
-        obs = observation["obs"] if isinstance(observation, dict) else observation
-        obs = np.asarray(obs, dtype=np.float32)
-        expected = self.observation_space["obs"].shape[0]
-        if obs.ndim not in (1, 2) or obs.shape[-1] != expected:
-            raise ValueError(
-                f"observation of shape {obs.shape} is invalid; allowed: ({expected},) for one UAV or (n, {expected})."
-            )
-        with th.inference_mode():
-            actions = self._predict(th.as_tensor(obs[None] if obs.ndim == 1 else obs, device=self.device), deterministic)
-        actions = actions.cpu().numpy()
-        return (actions[0] if obs.ndim == 1 else actions), state
 
     def forward(self, obs: dict[str, th.Tensor], deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         """Actions and their log-probabilities (the critic runs separately, with its state).
@@ -213,11 +194,7 @@ class MAPPOPolicy(BasePolicy):
     def critic_input(self, state_obs: th.Tensor) -> th.Tensor:
         """The critic's image from an agent-specific state image (..., C, H, W): unchanged, or with a team
         critic, planes 3 ("this UAV") and 4 ("the other UAVs", SPEC §3) merged into one "UAVs" plane."""
-        state_obs = state_obs.float()
-        if not self.team_critic:
-            return state_obs
-        uavs = (state_obs[..., 3:4, :, :] + state_obs[..., 4:5, :, :]).clamp(max=1.0)
-        return th.cat([state_obs[..., :3, :, :], uavs, state_obs[..., 5:, :, :]], dim=-3)
+        return team_state(state_obs) if self.team_critic else state_obs.float()
 
     def critic_values(self, state_obs: th.Tensor, critic_state: th.Tensor | None, episode_starts: th.Tensor):
         """Normalized values V(s) for (N, C, H, W) or a sequence (T, N, C, H, W) of agent-specific state images

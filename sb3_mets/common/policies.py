@@ -1,0 +1,45 @@
+"""What the sb3_mets policies share: a lean ``predict`` on each UAV's own observation."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+
+__all__ = ["ObsActorMixin", "obs_part"]
+
+
+def obs_part(observation):
+    """The flat per-UAV observation: the ``"obs"`` entry of a Dict observation, or the observation itself."""
+    return observation["obs"] if isinstance(observation, dict) else observation
+
+
+class ObsActorMixin:
+    """For SB3 policies whose action depends on the UAV's flat observation only (the actor, or agent Q-network).
+
+    ``predict`` is leaner than ``BasePolicy.predict``, which converts the whole Dict (the state image too) and
+    switches training mode on every call; the networks used here have no mode-dependent layers. This keeps a
+    UAV's decision time low (``python -m sb3_mets.benchmark latency``).
+    """
+
+    observation_space: spaces.Space
+    device: th.device
+
+    @property
+    def obs_size(self) -> int:
+        space = self.observation_space
+        return (space["obs"] if isinstance(space, spaces.Dict) else space).shape[0]
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+        """SB3's ``predict``: ``observation`` is the Dict observation, or its flat ``"obs"`` part, for one UAV
+        (obs_size,) or a batch (n, obs_size). Returns (actions, state)."""
+        obs = np.asarray(obs_part(observation), dtype=np.float32)
+        expected = self.obs_size
+        if obs.ndim not in (1, 2) or obs.shape[-1] != expected:
+            raise ValueError(
+                f"observation of shape {obs.shape} is invalid; allowed: ({expected},) for one UAV or (n, {expected})."
+            )
+        with th.inference_mode():
+            actions = self._predict(th.as_tensor(obs[None] if obs.ndim == 1 else obs, device=self.device), deterministic)
+        actions = actions.cpu().numpy()
+        return (actions[0] if obs.ndim == 1 else actions), state

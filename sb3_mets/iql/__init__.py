@@ -1,0 +1,6 @@
+"""IQL: independent Q-learning with a shared Q-network (SPEC §5)."""
+
+from sb3_mets.iql.iql import IQL
+from sb3_mets.iql.policies import AgentQPolicy
+
+__all__ = ["IQL", "AgentQPolicy"]

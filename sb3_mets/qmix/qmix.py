@@ -1,0 +1,46 @@
+"""QMIX (Rashid et al. 2018) on SB3's off-policy base: value decomposition with a monotonic mixer (SPEC §5).
+
+Every UAV's Q(o_i, a_i) comes from one shared agent network; the mixer combines the chosen values into
+Q_tot(s, a) with weights from hypernetworks on the global state (absolute values: monotonic, so each UAV's
+greedy action is the team's). Trained on joint transitions with the team reward:
+``(r + γ Q_tot_target(s', argmax_a Q(o'_i, a)) - Q_tot(s, a))²`` (double Q, as pymarl), gradient-norm clip,
+target networks refreshed every ``target_update_interval`` updates, ε-greedy annealing, replay.
+Feed-forward agents (MLP [64, 64]) rather than pymarl's GRU: the METS observation holds the whole belief map.
+"""
+
+from __future__ import annotations
+
+from typing import ClassVar
+
+import torch as th
+from torch.nn import functional as F
+
+from sb3_mets.common.joint_buffer import JointSamples
+from sb3_mets.common.joint_off_policy import JointOffPolicyAlgorithm
+from sb3_mets.qmix.policies import QMIXPolicy
+
+__all__ = ["QMIX"]
+
+
+class QMIX(JointOffPolicyAlgorithm):
+    """QMIX (``qmix``). Parameters: :class:`JointOffPolicyAlgorithm`'s, and ``double_q``."""
+
+    policy_aliases: ClassVar[dict[str, type]] = {"QMIXPolicy": QMIXPolicy, "MultiInputPolicy": QMIXPolicy}
+    uses_state: ClassVar[bool] = True
+
+    def __init__(self, policy="QMIXPolicy", env=None, *args, double_q: bool = True, **kwargs) -> None:
+        self.double_q = double_q
+        super().__init__(policy, env, *args, **kwargs)
+
+    def _train_step(self, samples: JointSamples) -> dict[str, float]:
+        policy = self.policy
+        with th.no_grad():
+            next_obs = samples.next_observations
+            next_q = policy.next_values(next_obs, self.double_q)  # (N, U)
+            next_tot = policy.q_tot(next_q, samples.next_states, target=True)
+            targets = samples.rewards + self.gamma * (1.0 - samples.dones) * next_tot
+        chosen = policy.q_values(samples.observations).gather(-1, samples.actions.unsqueeze(-1)).squeeze(-1)
+        q_tot = policy.q_tot(chosen, samples.states)
+        loss = F.mse_loss(q_tot, targets)
+        self._clip_and_step(policy.optimizer, loss, policy.trainable_parameters())
+        return {"loss": loss.item(), "q_tot_mean": q_tot.mean().item()}

@@ -1,0 +1,85 @@
+"""The evaluation CLI: Table 2's metrics as CSV and JSON, for a saved model and for each planner."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from sb3_mets.envs import METRIC_KEYS, make_vec_env
+
+SUMMARY = ["metric", "mean", "std", "ci95", "episodes"]
+
+
+def _evaluate(*args, cwd):
+    return subprocess.run(
+        [sys.executable, "-m", "sb3_mets.evaluate", *args], capture_output=True, text=True, cwd=cwd, timeout=300
+    )
+
+
+def _check_files(prefix, episodes, seed):
+    with open(f"{prefix}.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert list(rows[0]) == SUMMARY and [r["metric"] for r in rows] == list(METRIC_KEYS)
+    assert all(int(r["episodes"]) == episodes for r in rows)
+    with open(f"{prefix}_episodes.csv") as f:
+        per = list(csv.DictReader(f))
+    assert list(per[0]) == ["episode", "seed", *METRIC_KEYS] and [int(r["seed"]) for r in per] == list(
+        range(seed, seed + episodes)
+    )
+    with open(f"{prefix}.json") as f:
+        data = json.load(f)
+    assert set(data["summary"]) == set(METRIC_KEYS) and len(data["per_episode"]) == episodes
+    for r in rows:  # the summary is the episodes' mean
+        values = [float(p[r["metric"]]) for p in per]
+        assert float(r["mean"]) == pytest.approx(sum(values) / len(values))
+        assert data["summary"][r["metric"]]["mean"] == pytest.approx(float(r["mean"]))
+    return rows, data
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory):
+    from sb3_mets.mappo import MAPPO
+
+    folder = tmp_path_factory.mktemp("model")
+    venv = make_vec_env(2, seed=0, obs_type="dict", agent_id=True, max_steps=20)
+    model = MAPPO("MAPPOPolicy", venv, n_steps=20, batch_size=120, n_epochs=1, seed=0).learn(240)
+    model.save(folder / "tiny.zip")
+    return folder / "tiny.zip"
+
+
+def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
+    args = ["--algo", "mappo", "--model", str(tiny_model), "--episodes", "3", "--seed", "7"]
+    a = _evaluate(*args, "--out", "a/run", cwd=tmp_path)
+    assert a.returncode == 0, a.stderr
+    assert "coverage_rate" in a.stdout and "first_searches" in a.stdout
+    rows, data = _check_files(tmp_path / "a" / "run", 3, 7)
+    assert data["env_kwargs"]["max_steps"] == 20 and data["deterministic"] is True  # the model's scenario
+    b = _evaluate(*args, "--out", "b/run", cwd=tmp_path)
+    with open(tmp_path / "a" / "run_episodes.csv") as fa, open(tmp_path / "b" / "run_episodes.csv") as fb:
+        assert fa.read() == fb.read()
+    # the scenario can be changed for a generalization test
+    c = _evaluate(*args, "--env-kwargs", "max_steps:30", "n_targets:5", cwd=tmp_path)
+    assert c.returncode == 0, c.stderr
+    prefix = tiny_model.parent / "evaluation_seed7_max_steps30_n_targets5"
+    _, data = _check_files(prefix, 3, 7)
+    assert data["summary"]["length"]["mean"] == 30 and data["env_kwargs"]["n_targets"] == 5
+
+
+@pytest.mark.parametrize("planner", ["random", "lawnmower", "greedy_entropy"])
+def test_evaluate_planners(planner, tmp_path):
+    proc = _evaluate("--algo", planner, "--episodes", "2", "--seed", "3", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    _check_files(tmp_path / "evaluation" / f"{planner}_seed3", 2, 3)
+
+
+def test_evaluate_bad_input(tmp_path):
+    proc = _evaluate("--algo", "mappo", "--model", "missing.zip", cwd=tmp_path)
+    assert proc.returncode == 2 and "No model file 'missing.zip'" in proc.stderr and "Traceback" not in proc.stderr
+    proc = _evaluate("--algo", "lawnmower", "--env-kwargs", "n_uavs:0", cwd=tmp_path)
+    assert proc.returncode == 2 and "n_uavs" in proc.stderr and "Traceback" not in proc.stderr
+    proc = _evaluate("--algo", "nope", cwd=tmp_path)
+    assert proc.returncode == 2 and "allowed" in proc.stderr
