@@ -58,7 +58,7 @@ def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
     assert "coverage_rate" in a.stdout and "first_searches" in a.stdout
     rows, data = _check_files(tmp_path / "a" / "run", 3, 7)
     assert data["env_kwargs"]["max_steps"] == 20 and data["deterministic"] is True  # the model's scenario
-    b = _evaluate(*args, "--out", "b/run", cwd=tmp_path)
+    assert _evaluate(*args, "--out", "b/run", cwd=tmp_path).returncode == 0
     with open(tmp_path / "a" / "run_episodes.csv") as fa, open(tmp_path / "b" / "run_episodes.csv") as fb:
         assert fa.read() == fb.read()
     # the scenario can be changed for a generalization test

@@ -1,0 +1,5 @@
+"""The paper's experiment protocol: ``python -m sb3_mets.experiments paper`` (SPEC §6)."""
+
+from sb3_mets.experiments.paper import ABLATION_ALGOS, DEFAULT_ALGOS, PAPER_ALGOS, run_paper
+
+__all__ = ["run_paper", "PAPER_ALGOS", "ABLATION_ALGOS", "DEFAULT_ALGOS"]

@@ -1,0 +1,63 @@
+"""Run the paper's protocol.
+
+    python -m sb3_mets.experiments paper [--budget 6000000] [--seeds 1 2 3] [--algos ...] [--planners ...]
+        [--out experiments/paper] [--episodes 20] [--eval-seed 1000] [--workers 1] [--eval-freq N]
+        [-params key:value ...]
+
+Trains every algorithm with every seed (``--budget`` agent-steps each: 3 per env step), tests the
+first seed's models over ``--episodes`` episodes (Table 2, Table 6) and on the generalization scenarios
+(Tables 3, 4), every seed's model for the tables over seeds, and writes ``OUT/tables/*.md|csv``,
+``OUT/figures/*.png`` and ``OUT/report.md``. Run it again to resume: finished trainings and evaluations are
+reused. ``--workers`` trainings run at once (one torch thread each). ``-params`` goes to every training
+(e.g. ``n_envs:2`` for a quick try).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sb3_mets.common.cli import CLIError
+    from sb3_mets.experiments.paper import DEFAULT_ALGOS, PLANNER_ORDER, run_paper
+
+    parser = argparse.ArgumentParser(prog="python -m sb3_mets.experiments", description=__doc__.split("\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("paper", help="the paper's protocol (SPEC §6)")
+    p.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training (default: the paper's)")
+    p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds (the first: the test models)")
+    p.add_argument("--algos", nargs="+", default=DEFAULT_ALGOS, help="algorithms to train")
+    p.add_argument("--planners", nargs="*", default=PLANNER_ORDER, help="planners as extra rows")
+    p.add_argument("--out", default="experiments/paper", help="output folder")
+    p.add_argument("--episodes", type=int, default=20, help="test episodes per model and scenario")
+    p.add_argument("--eval-seed", type=int, default=1000, help="seed of the first test episode")
+    p.add_argument("--workers", type=int, default=1, help="trainings at once")
+    p.add_argument("--eval-freq", type=int, default=None, help="agent-steps between evaluations in training")
+    p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation in training")
+    p.add_argument("--latency-calls", type=int, default=300, help="decisions timed per case (Fig. 11)")
+    p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
+    args = parser.parse_args(argv)
+    try:
+        result = run_paper(
+            args.out,
+            budget=args.budget,
+            seeds=args.seeds,
+            algos=args.algos,
+            planners=args.planners,
+            episodes=args.episodes,
+            eval_seed=args.eval_seed,
+            workers=args.workers,
+            eval_freq=args.eval_freq,
+            eval_episodes=args.eval_episodes,
+            params=args.hyperparams,
+            latency_calls=args.latency_calls,
+        )
+    except CLIError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    return 1 if result["failures"] else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,255 @@
+"""The paper's protocol (SPEC §6) as one run: trainings, evaluations, Tables 2–6, Figures 8–12, a report.
+
+Every algorithm is trained with every seed (``TrainJob``: finished trainings are reused); the first seed's
+models are tested over ``episodes`` episodes (Table 2, the ablation Table 6) and on the generalization
+scenarios (Table 3: max_steps 50/60/80/100; Table 4: n_targets 5/10/15); every seed's model is tested too,
+for the tables over seeds (mean ± 95% confidence half-width, Student t). The planners are extra rows.
+Evaluations are cached (``out/eval/*.json``), so a resumed run only computes what is missing.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from typing import Any
+
+from sb3_mets.common.cli import CLIError
+from sb3_mets.common.io import write_json, write_text
+from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
+from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_local
+from sb3_mets.experiments.tables import LABELS, TABLE2_METRICS, TABLE4_METRICS, Table, episode_cells, seed_cells
+
+__all__ = ["PAPER_ALGOS", "ABLATION_ALGOS", "DEFAULT_ALGOS", "run_paper"]
+
+#: Table 2's rows, in the paper's order
+PAPER_ALGOS = ["iql", "qmix", "maddpg", "matd3", "mappo", "ets_mappo"]
+#: Table 5's and 6's rows (the paper's Table 6 order)
+ABLATION_ALGOS = ["mappo", "stee_mappo", "gcla_mappo", "ets_mappo"]
+DEFAULT_ALGOS = [*PAPER_ALGOS, "stee_mappo", "gcla_mappo"]
+MAX_STEPS = (50, 60, 80, 100)
+N_TARGETS = (5, 10, 15)
+PLANNER_ORDER = ["random", "lawnmower", "greedy_entropy"]
+
+
+def run_paper(
+    out: str,
+    budget: int = 6_000_000,
+    seeds: list[int] | None = None,
+    algos: list[str] | None = None,
+    planners: list[str] | None = None,
+    episodes: int = 20,
+    eval_seed: int = 1000,
+    workers: int = 1,
+    eval_freq: int | None = None,
+    eval_episodes: int = 5,
+    params: list[str] | None = None,
+    latency_calls: int = 300,
+    report: Callable[[str], None] = print,
+) -> dict[str, Any]:
+    """Run (or resume) the protocol into ``out``; returns {"tables", "figures", "failures"}."""
+    from sb3_mets.algos import ALGOS, PLANNERS
+
+    seeds = [1, 2, 3] if seeds is None else list(seeds)
+    algos = list(DEFAULT_ALGOS if algos is None else algos)
+    planners = list(PLANNER_ORDER if planners is None else planners)
+    unknown = [a for a in algos if a not in ALGOS] + [p for p in planners if p not in PLANNERS]
+    if unknown:
+        raise CLIError(
+            f"unknown algorithm(s) {unknown}; allowed: {', '.join(sorted(ALGOS))}; planners: {', '.join(PLANNERS)}."
+        )
+    if not seeds or budget < 1 or episodes < 1:
+        raise CLIError(f"need at least one seed, budget >= 1 and episodes >= 1 (got {seeds}, {budget}, {episodes}).")
+    os.makedirs(out, exist_ok=True)
+    write_json(
+        os.path.join(out, "protocol.json"),
+        {
+            "budget": budget,
+            "seeds": seeds,
+            "algos": algos,
+            "planners": planners,
+            "episodes": episodes,
+            "eval_seed": eval_seed,
+            "params": params or [],
+        },
+    )
+    freq = eval_freq or max(budget // 10, 1)
+    jobs = [TrainJob(a, s, budget, out, freq, eval_episodes, tuple(params or ())) for s in seeds for a in algos]
+    report(f"{len(jobs)} trainings of {budget} agent-steps ({len(algos)} algorithms × seeds {seeds}) into {out}/runs")
+    _, failures = run_local(jobs, workers, report)
+    done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
+
+    def evaluation(algo: str, job: TrainJob | None, scenario: dict | None = None) -> dict | None:
+        ev = EvalJob(
+            algo,
+            None if job is None else job.model_path,
+            None if job is None else job.seed,
+            tuple(sorted((scenario or {}).items())),
+            episodes,
+            eval_seed,
+            out,
+        )
+        try:
+            return ev.run()
+        except Exception as err:  # noqa: BLE001 - one failed evaluation leaves its cells empty
+            failures.append(f"evaluation of {algo} {scenario or ''}: {err}")
+            return None
+
+    def first(algo):
+        return next((j for j in done[algo] if j.seed == seeds[0]), None)
+
+    report(f"evaluating: {episodes} episodes from seed {eval_seed} per model and scenario")
+    learned = [a for a in algos if first(a) is not None]
+    tables: list[Table] = []
+    # Table 2: the paper's algorithms (and any other trained), seed-1 model; planners as extra rows
+    order = [a for a in PAPER_ALGOS if a in learned] + [a for a in learned if a not in PAPER_ALGOS]
+    t2 = Table(
+        "table2",
+        f"Table 2. Test results (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
+        ["Algorithms"],
+        TABLE2_METRICS,
+    )
+    t2s = Table(
+        "table2_seeds",
+        f"Table 2 over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
+        ["Algorithms", "Seeds"],
+        TABLE2_METRICS,
+    )
+    for a in order:
+        t2.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
+        per_seed = [e for e in (evaluation(a, j) for j in done[a]) if e is not None]
+        t2s.add([LABELS[a], len(per_seed)], seed_cells(per_seed))
+    for p in planners:
+        t2.add([LABELS[p]], episode_cells(evaluation(p, None)))
+    tables += [t2, t2s]
+    # Tables 3 and 4: generalization
+    for name, key, values, metrics, head in (
+        ("table3", "max_steps", MAX_STEPS, TABLE2_METRICS, "Time Steps"),
+        ("table4", "n_targets", N_TARGETS, TABLE4_METRICS, "Target Numbers"),
+    ):
+        t = Table(
+            name,
+            f"{'Table 3' if name == 'table3' else 'Table 4'}. Changing {key} at test time "
+            f"(seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
+            ["Algorithms", head],
+            metrics,
+        )
+        for a in [*order, *planners]:
+            for v in values:
+                t.add([LABELS[a], v], episode_cells(evaluation(a, first(a) if a in ALGOS else None, {key: v})))
+        tables.append(t)
+    # Tables 5 and 6: the ablation
+    abl = [a for a in ABLATION_ALGOS if a in learned]
+    t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
+    for a in abl:
+        from sb3_mets.common.extractors import STEEExtractor
+
+        cls = ALGOS[a]
+        t5.add([LABELS[a], "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.gcla else "×"], {})
+    t6 = Table(
+        "table6",
+        f"Table 6. Ablation results (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
+        ["Algorithms"],
+        TABLE2_METRICS,
+    )
+    t6s = Table(
+        "table6_seeds",
+        f"Table 6 over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
+        ["Algorithms", "Seeds"],
+        TABLE2_METRICS,
+    )
+    for a in abl:
+        t6.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
+        per_seed = [e for e in (evaluation(a, j) for j in done[a]) if e is not None]
+        t6s.add([LABELS[a], len(per_seed)], seed_cells(per_seed))
+    tables += [t5, t6, t6s]
+    files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
+    figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
+    _write_report(out, tables, figures, failures, budget, seeds)
+    report(f"wrote {len(files)} table files and {len(figures)} figures under {out}; report: {out}/report.md")
+    for f in failures:
+        report(f"  failed: {f}")
+    return {"tables": files, "figures": figures, "failures": failures}
+
+
+def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report) -> list[str]:
+    from sb3_mets.enjoy import load_policy
+
+    folder = os.path.join(out, "figures")
+    n_uavs = 3
+    env_steps = budget // n_uavs
+    runs = {a: [j.run_dir for j in done[a]] for a in order}
+    figs = []
+    try:
+        figs.append(
+            plot_curves(runs, {"episode_reward": "average reward"}, env_steps, os.path.join(folder, "fig8_reward.png"), LABELS)
+        )
+        figs.append(plot_curves(runs, FIG9_METRICS, env_steps, os.path.join(folder, "fig9_metrics.png"), LABELS))
+        ablation = {a: runs[a] for a in abl}
+        figs.append(
+            plot_curves(
+                ablation,
+                {"episode_reward": "average reward (ablation)"},
+                env_steps,
+                os.path.join(folder, "fig12_ablation_reward.png"),
+                LABELS,
+            )
+        )
+        shown = "ets_mappo" if "ets_mappo" in order else (order[0] if order else None)
+        if shown is not None:
+            job = next(j for j in done[shown] if j.seed == seeds[0]) if any(j.seed == seeds[0] for j in done[shown]) else None
+            if job is not None:
+                policy, env_kwargs = load_policy(shown, job.model_path, {})
+                figs.append(
+                    plot_snapshots(
+                        policy,
+                        env_kwargs,
+                        eval_seed,
+                        os.path.join(folder, "fig10_snapshots.png"),
+                        title=f"{LABELS[shown]}, seed-{seeds[0]} model, episode seed {eval_seed}",
+                    )
+                )
+        figs.append(
+            plot_decision_times(_decision_times(out, latency_calls, report), os.path.join(folder, "fig11_decision_time.png"))
+        )
+    except Exception as err:  # noqa: BLE001 - the tables are written even if a figure fails
+        failures.append(f"figures: {err}")
+    return figs
+
+
+def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
+    """Decision time per UAV (cached in ``out/decision_times.json``): ETS-MAPPO actors for 3–10 UAVs on a 20 × 20
+    map and 3 UAVs on 20–50 maps, one UAV's observation in, its action out (as the benchmark)."""
+    from sb3_mets.benchmark import bench_latency
+
+    path = os.path.join(out, "decision_times.json")
+    if os.path.isfile(path):
+        with open(path) as f:
+            return json.load(f)
+    report("timing decisions per UAV (Fig. 11)")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_uavs, grid in [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]:
+            rows.append({"n_uavs": n_uavs, "grid": grid, "ms_per_uav": 1e3 * bench_latency(n_uavs, grid, calls, tmp)})
+    write_json(path, rows)
+    return rows
+
+
+def _write_report(out, tables, figures, failures, budget, seeds) -> None:
+    from sb3_mets.benchmark import machine_info
+
+    info = machine_info()
+    lines = [
+        "# The paper's protocol: results",
+        "",
+        f"Budget {budget} agent-steps ({budget // 3} env steps with 3 UAVs) per training, seeds {seeds}.",
+        f"Machine: {json.dumps(info)}",
+        "",
+    ]
+    for t in tables:
+        lines += [t.markdown(), ""]
+    lines += ["## Figures", ""] + [f"![{os.path.basename(f)}](figures/{os.path.basename(f)})" for f in figures]
+    if failures:
+        lines += ["", "## Failures", ""] + [f"- {f}" for f in failures]
+    write_text(os.path.join(out, "report.md"), "\n".join(lines) + "\n")

@@ -1,0 +1,107 @@
+"""The paper's tables (2–6) from evaluation results, as Markdown and CSV."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any
+
+from sb3_mets.common.evaluation import mean_ci
+from sb3_mets.common.io import write_csv, write_text
+
+__all__ = ["Table", "TABLE2_METRICS", "TABLE4_METRICS", "LABELS"]
+
+#: Table 2's (and 3's, 6's) columns: metric key -> the paper's heading
+TABLE2_METRICS = {
+    "episode_reward": "Average Reward",
+    "coverage_rate": "Area Coverage Rate",
+    "collisions": "Number of Collisions",
+    "first_searches": "Number of Target Initial Searches",
+    "searches_again": "Number of Target Re-Searches",
+}
+#: Table 4's: the repeat ratio in place of collisions
+TABLE4_METRICS = {
+    "episode_reward": "Average Reward",
+    "coverage_rate": "Area Coverage Rate",
+    "repeat_ratio": "Percentage of Initial Repeat Target Searches",
+    "first_searches": "Number of Target Initial Searches",
+    "searches_again": "Number of Target Re-Searches",
+}
+#: row names as the paper writes them
+LABELS = {
+    "iql": "IQL",
+    "qmix": "QMIX",
+    "maddpg": "MADDPG",
+    "matd3": "MATD3",
+    "mappo": "MAPPO",
+    "stee_mappo": "STEE-MAPPO",
+    "gcla_mappo": "GCLA-MAPPO",
+    "ets_mappo": "ETS-MAPPO",
+    "random": "random (planner)",
+    "lawnmower": "lawnmower (planner)",
+    "greedy_entropy": "greedy_entropy (planner)",
+}
+
+
+def _fmt(mean: float, spread: float | None) -> str:
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "—"
+    digits = 2
+    if spread is None or math.isnan(spread):
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} ± {spread:.{digits}f}"
+
+
+class Table:
+    """Rows of labelled cells (mean, spread) under the paper's headings; written as ``name.md`` and ``name.csv``."""
+
+    def __init__(self, name: str, title: str, keys: list[str], metrics: dict[str, str], note: str = "") -> None:
+        self.name, self.title, self.keys, self.metrics, self.note = name, title, keys, metrics, note
+        self.rows: list[tuple[list[Any], dict[str, tuple[float, float | None]]]] = []
+
+    def add(self, key_values: list[Any], cells: dict[str, tuple[float, float | None]]) -> None:
+        self.rows.append((key_values, cells))
+
+    def markdown(self) -> str:
+        heads = [*self.keys, *self.metrics.values()]
+        lines = [f"**{self.title}**", "", "| " + " | ".join(heads) + " |", "|" + " --- |" * len(heads)]
+        for key_values, cells in self.rows:
+            values = [_fmt(*cells.get(m, (math.nan, None))) for m in self.metrics]
+            lines.append("| " + " | ".join([*map(str, key_values), *values]) + " |")
+        if self.note:
+            lines += ["", self.note]
+        return "\n".join(lines) + "\n"
+
+    def write(self, folder: str) -> list[str]:
+        fields = [k.lower().replace(" ", "_") for k in self.keys]
+        for m in self.metrics:
+            fields += [m, f"{m}_spread"]
+        rows = []
+        for key_values, cells in self.rows:
+            row = dict(zip(fields, key_values))
+            for m in self.metrics:
+                mean, spread = cells.get(m, (math.nan, None))
+                row[m], row[f"{m}_spread"] = mean, spread
+            rows.append(row)
+        md, csv_path = os.path.join(folder, f"{self.name}.md"), os.path.join(folder, f"{self.name}.csv")
+        write_text(md, self.markdown())
+        write_csv(csv_path, rows, fields)
+        return [md, csv_path]
+
+
+def episode_cells(evaluation: dict[str, Any] | None) -> dict[str, tuple[float, float | None]]:
+    """Mean ± std over the episodes of one evaluation (the paper's protocol: one model, 20 episodes)."""
+    if evaluation is None:
+        return {}
+    return {k: (v["mean"], v["std"]) for k, v in evaluation["summary"].items()}
+
+
+def seed_cells(evaluations: list[dict[str, Any]]) -> dict[str, tuple[float, float | None]]:
+    """Mean over seeds of each seed's episode mean ± the 95% confidence half-width over seeds (Student t)."""
+    if not evaluations:
+        return {}
+    out = {}
+    for key in evaluations[0]["summary"]:
+        mean, _, ci = mean_ci([e["summary"][key]["mean"] for e in evaluations])
+        out[key] = (mean, ci)
+    return out

@@ -1,0 +1,95 @@
+"""The paper's protocol end to end with a tiny budget: every table and figure, and resuming reuses the models."""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+TABLES = ["table2", "table2_seeds", "table3", "table4", "table5", "table6", "table6_seeds"]
+FIGURES = ["fig8_reward", "fig9_metrics", "fig10_snapshots", "fig11_decision_time", "fig12_ablation_reward"]
+ARGS = ["--budget", "600", "--seeds", "1", "--algos", "mappo", "iql", "--episodes", "2", "--eval-freq", "300"]
+ARGS += ["--eval-episodes", "1", "--latency-calls", "5", "--planners", "lawnmower", "-params", "n_envs:2"]
+
+
+def _paper(out, *extra):
+    cmd = [sys.executable, "-m", "sb3_mets.experiments", "paper", *ARGS, "--out", str(out), *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+
+
+@pytest.fixture(scope="module")
+def protocol(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper") / "out"
+    proc = _paper(out)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return out, proc
+
+
+def test_every_table_and_figure(protocol):
+    out, proc = protocol
+    for name in TABLES:
+        assert (out / "tables" / f"{name}.md").is_file() and (out / "tables" / f"{name}.csv").is_file(), name
+    for name in FIGURES:
+        path = out / "figures" / f"{name}.png"
+        assert path.is_file() and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    with open(out / "tables" / "table2.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["algorithms"] for r in rows] == ["IQL", "MAPPO", "lawnmower (planner)"]  # the paper's order, planners last
+    assert {"episode_reward", "coverage_rate", "collisions", "first_searches", "searches_again"} <= set(rows[0])
+    with open(out / "eval" / "mappo_seed1_default.json") as f:  # the table shows the evaluation's figures
+        evaluation = json.load(f)
+    assert float(rows[1]["coverage_rate"]) == pytest.approx(evaluation["summary"]["coverage_rate"]["mean"])
+    with open(out / "tables" / "table3.csv") as f:
+        t3 = list(csv.DictReader(f))
+    assert [int(r["time_steps"]) for r in t3 if r["algorithms"] == "MAPPO"] == [50, 60, 80, 100]
+    lengths = [
+        json.load(open(out / "eval" / f"mappo_seed1_max_steps{m}.json"))["summary"]["length"]["mean"] for m in (60, 100)
+    ]
+    assert lengths == [60, 100]  # the generalization episodes really are longer
+    with open(out / "tables" / "table4.csv") as f:
+        assert [int(r["target_numbers"]) for r in csv.DictReader(f) if r["algorithms"] == "IQL"] == [5, 10, 15]
+    assert "MAPPO | × | ×" in (out / "tables" / "table5.md").read_text()
+    assert "Table 2" in (out / "report.md").read_text()
+
+
+def test_a_second_run_reuses_the_trainings(protocol):
+    out, _ = protocol
+    model = out / "runs" / "seed_1" / "mappo" / "METS-v0_1" / "METS-v0.zip"
+    before = os.stat(model).st_mtime_ns
+    proc = _paper(out)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "reused: mappo seed 1" in proc.stdout and "reused: iql seed 1" in proc.stdout
+    assert os.stat(model).st_mtime_ns == before
+
+
+def test_an_unfinished_training_is_redone(protocol, tmp_path):
+    import shutil
+
+    out, _ = protocol
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy)
+    os.remove(copy / "runs" / "seed_1" / "iql" / "METS-v0_1" / "done.json")  # as if it had been interrupted
+    proc = _paper(copy)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "trained: iql seed 1" in proc.stdout and "reused: mappo seed 1" in proc.stdout
+    assert not (copy / "runs" / "seed_1" / "iql" / "METS-v0_2").exists()
+    with open(copy / "eval" / "iql_seed1_default.json") as f:  # the new model was evaluated, not the cached one
+        assert (
+            json.load(f)["model_sha256"]
+            == hashlib.sha256((copy / "runs/seed_1/iql/METS-v0_1/METS-v0.zip").read_bytes()).hexdigest()
+        )
+
+
+def test_bad_arguments(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_mets.experiments", "paper", "--algos", "dqn", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "unknown algorithm(s) ['dqn']" in proc.stderr and "Traceback" not in proc.stderr
