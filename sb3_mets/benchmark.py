@@ -5,8 +5,9 @@ alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64,
 native VecEnv's resident memory at 256 copies (1 core).
 ``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
 zoo config, collection and updates together (2 cores).
-``latency``: decision time per UAV of a saved and loaded MAPPO actor, observation in, action out, for 3 to 10
-UAVs and growing maps (the paper's Fig. 11), one UAV deciding alone (1 core).
+``latency``: decision time per UAV of a saved and loaded ETS-MAPPO actor, observation in, action out, for 3 to
+10 UAVs and growing maps (the paper's Fig. 11), one UAV deciding alone (1 core): with SB3 (``predict``) and
+with the exported ONNX actor (``sb3_mets.deploy.OnnxActor``, when onnxruntime is installed).
 Each figure is the median of ``--repeats`` timed runs, printed beside the core count and library versions.
 """
 
@@ -248,8 +249,9 @@ def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=(
     return rows
 
 
-def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str) -> float:
-    """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, loaded model."""
+def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = False) -> float:
+    """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, of a saved and loaded
+    ETS-MAPPO model (or, with ``onnx``, of its actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor`)."""
     import os
 
     import torch as th
@@ -263,6 +265,12 @@ def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str) -> float:
     model = ETSMAPPO.load(path, device="cpu")
     obs = venv.reset()
     one = {"obs": obs["obs"][0], "state": obs["state"][0]}  # one UAV's observation
+    if onnx:
+        from sb3_mets.deploy import OnnxActor
+        from sb3_mets.export import export_actor
+
+        onnx_path, _ = export_actor(model, os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.onnx"), "ets_mappo", model.env_config)
+        model, one = OnnxActor(onnx_path), one["obs"]
     times = []
     with th.inference_mode():
         for _ in range(calls):
@@ -274,22 +282,29 @@ def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str) -> float:
 
 
 def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
+    import importlib.util
     import tempfile
 
     rows = []
     cases = [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]
+    runtimes = ["sb3"] + (["onnx"] if importlib.util.find_spec("onnxruntime") else [])
     with tempfile.TemporaryDirectory() as tmpdir:
         for n_uavs, grid in cases:
-            per = [bench_latency(n_uavs, grid, 300, tmpdir) for _ in range(repeats)]
-            row = {
-                "benchmark": "latency",
-                "n_uavs": n_uavs,
-                "grid": grid,
-                "ms_per_uav": 1e3 * statistics.median(per),
-                "repeats_ms": [1e3 * p for p in per],
-            }
-            rows.append(row)
-            print(f"  {n_uavs:2d} UAVs  {grid}x{grid} grid   {row['ms_per_uav']:.3f} ms per UAV decision", flush=True)
+            for runtime in runtimes:
+                per = [bench_latency(n_uavs, grid, 300, tmpdir, onnx=runtime == "onnx") for _ in range(repeats)]
+                row = {
+                    "benchmark": "latency",
+                    "runtime": runtime,
+                    "n_uavs": n_uavs,
+                    "grid": grid,
+                    "ms_per_uav": 1e3 * statistics.median(per),
+                    "repeats_ms": [1e3 * p for p in per],
+                }
+                rows.append(row)
+                print(
+                    f"  {n_uavs:2d} UAVs  {grid}x{grid} grid  {runtime:4s}  {row['ms_per_uav']:.3f} ms per UAV decision",
+                    flush=True,
+                )
     return rows
 
 

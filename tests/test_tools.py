@@ -79,6 +79,8 @@ def test_benchmark_train_and_latency_functions(tmp_path):
     median, rates = bench_train("mappo", repeats=1, rollouts=1)
     assert median > 0 and len(rates) == 1
     seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path))
+    onnx_seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path), onnx=True)
+    assert 0 < onnx_seconds < 1
     assert 0 < seconds < 0.5
 
 

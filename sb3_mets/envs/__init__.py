@@ -1,11 +1,33 @@
-"""The METS-v0 environment: config, batched core, PettingZoo env, rendering and SB3 vector envs."""
+"""The METS-v0 environment: config, batched core, PettingZoo env, rendering and SB3 vector envs.
+
+The SB3 vector envs (``METSVecEnv``, ``make_vec_env``, ...) are imported on first use: SB3 imports torch,
+which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does not need.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import ACTION_NAMES, METRIC_KEYS, METSCore
 from sb3_mets.envs.mets_v0 import METSParallelEnv, parallel_env, raw_env
-from sb3_mets.envs.native_vec_env import METSVecEnv
 from sb3_mets.envs.registration import ENV_IDS, make, register_envs
-from sb3_mets.envs.vec_env import VEC_ENV_KINDS, METSVecMonitor, SuperSuitVecEnv, make_vec_env
+
+_LAZY = {
+    "METSVecEnv": "sb3_mets.envs.native_vec_env",
+    "VEC_ENV_KINDS": "sb3_mets.envs.vec_env",
+    "METSVecMonitor": "sb3_mets.envs.vec_env",
+    "SuperSuitVecEnv": "sb3_mets.envs.vec_env",
+    "make_vec_env": "sb3_mets.envs.vec_env",
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __all__ = [
     "METSConfig",

@@ -39,6 +39,13 @@ class ObservationLayout:
         pos += 9 if config.gcla else 0
         self.own = slice(pos, pos + 2)
         self.others = slice(pos + 2, pos + 2 * config.n_uavs)
+        end = pos + 2 * config.n_uavs
+        self.agent_id = slice(end, end + config.n_uavs) if config.agent_id else None
+
+    def as_dict(self) -> dict[str, list[int] | None]:
+        """Each part's [start, stop) in the flat observation (None for a part this scenario lacks)."""
+        parts = ("belief", "lsfv", "zones", "own", "others", "agent_id")
+        return {p: None if getattr(self, p) is None else [getattr(self, p).start, getattr(self, p).stop] for p in parts}
 
     def flat(self, obs: Any) -> np.ndarray:
         """The flat part of a batch of observations (the ``"obs"`` key of the Dict variant), (n, obs_size)."""

@@ -75,6 +75,13 @@ class AgentQPolicy(ObsActorMixin, BasePolicy):
         for online, target in zip(self.online_modules(), self.target_modules(), strict=True):
             polyak_update(online.parameters(), target.parameters(), tau)
 
+    #: what :meth:`actor_module` outputs (the ONNX export records it)
+    actor_output = "q_values"
+
+    def actor_module(self) -> th.nn.Module:
+        """What a UAV runs to act: flat observation (n, obs_size) -> Q-values of the 9 moves (n, 9)."""
+        return self.q_net
+
     def q_values(self, obs: th.Tensor, target: bool = False) -> th.Tensor:
         """(..., obs_size) -> (..., 9)."""
         return (self.q_net_target if target else self.q_net)(obs)

@@ -98,6 +98,13 @@ class MADDPGPolicy(ObsActorMixin, BasePolicy):
         polyak_update(self.actor.parameters(), self.actor_target.parameters(), tau)
         polyak_update(self.critics.parameters(), self.critics_target.parameters(), tau)
 
+    #: what :meth:`actor_module` outputs (the ONNX export records it)
+    actor_output = "logits"
+
+    def actor_module(self) -> nn.Module:
+        """What a UAV runs to act: flat observation (n, obs_size) -> logits of the 9 moves (n, 9)."""
+        return self.actor
+
     def logits(self, obs: th.Tensor, target: bool = False) -> th.Tensor:
         """(..., obs_size) -> (..., 9) unnormalized log-probabilities."""
         return (self.actor_target if target else self.actor)(obs.float())

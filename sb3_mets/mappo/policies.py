@@ -158,6 +158,13 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         dist = self.action_distribution(obs)
         return dist.log_prob(actions), dist.entropy()
 
+    #: what :meth:`actor_module` outputs (the ONNX export records it)
+    actor_output = "logits"
+
+    def actor_module(self) -> nn.Module:
+        """The decentralized actor alone, flat observation (n, obs_size) -> logits of the 9 moves (n, 9)."""
+        return nn.Sequential(self.actor_norm, self.actor_net, self.action_net)
+
     def action_logits(self, obs: th.Tensor) -> th.Tensor:
         """Unnormalized log-probabilities of the 9 moves, (N, 9)."""
         return self.action_net(self.actor_net(self.actor_norm(obs.float())))

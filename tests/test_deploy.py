@@ -1,0 +1,98 @@
+"""ONNX export and the torch-free OnnxActor: the same actions as the SB3 model."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
+from sb3_mets.envs import make_vec_env
+from sb3_mets.export import export_actor, sample_observations
+
+pytest.importorskip("onnxruntime")
+
+
+def _model(algo):
+    kwargs = {"max_steps": 12, "agent_id": True, **ALGO_ENV_KWARGS[algo]}
+    venv = make_vec_env(2, seed=0, **kwargs)
+    if algo in ("mappo", "ets_mappo"):
+        model = ALGOS[algo]("MAPPOPolicy", venv, n_steps=10, batch_size=60, n_epochs=1, seed=0).learn(60)
+    else:
+        model = ALGOS[algo](env=venv, buffer_size=200, learning_starts=30, batch_size=16, seed=0).learn(90)
+    return model, {k: v for k, v in model.env_config.items()}
+
+
+@pytest.mark.parametrize("algo", ["mappo", "ets_mappo", "iql", "qmix", "maddpg"])
+def test_onnx_actor_gives_the_models_actions(algo, tmp_path):
+    from sb3_mets.deploy import OnnxActor
+
+    model, env_kwargs = _model(algo)
+    onnx_path, json_path = export_actor(model, str(tmp_path / "actor.onnx"), algo, env_kwargs)
+    obs = sample_observations(env_kwargs, 3000, seed=4)
+    obs = np.concatenate([obs, np.random.default_rng(0).uniform(-1, 1, (1000, obs.shape[1])).astype(np.float32)])
+    actor = OnnxActor(onnx_path)
+    assert np.array_equal(actor.predict(obs)[0], model.predict(obs, deterministic=True)[0])
+    assert actor.act(obs[5]) == int(model.predict(obs[5], deterministic=True)[0])
+    with open(json_path) as f:
+        layout = json.load(f)
+    assert layout["input"]["shape"] == [None, obs.shape[1]] and len(layout["actions"]) == 9
+    assert layout["observation_layout"]["belief"] == [0, 400] and layout["env_config"]["max_steps"] == 12
+    with pytest.raises(ValueError, match=r"allowed: \(n, "):
+        actor.predict(obs[:, :10])
+    with pytest.raises(ValueError, match="NaN"):
+        actor.predict(np.full_like(obs[:2], np.nan))
+
+
+def test_deploy_needs_neither_torch_nor_pickle(tmp_path):
+    model, env_kwargs = _model("mappo")
+    onnx_path, _ = export_actor(model, str(tmp_path / "actor.onnx"), "mappo", env_kwargs)
+    obs = sample_observations(env_kwargs, 50)
+    np.save(tmp_path / "obs.npy", obs)
+    code = (
+        "import sys, numpy as np\n"
+        "import pickle\n"
+        "pickle.loads = pickle.load = None  # any unpickling would fail\n"
+        "from sb3_mets.deploy import OnnxActor\n"
+        f"a = OnnxActor({onnx_path!r})\n"
+        f"print(a.predict(np.load({str(tmp_path / 'obs.npy')!r}))[0].tolist())\n"
+        "print('torch' in sys.modules, 'stable_baselines3' in sys.modules)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    actions, modules = proc.stdout.strip().splitlines()
+    assert json.loads(actions) == model.predict(obs, deterministic=True)[0].tolist()
+    assert modules == "False False"
+
+
+def test_export_cli(tmp_path):
+    model, _ = _model("iql")
+    model.save(tmp_path / "m.zip")
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sb3_mets.export",
+            "--algo",
+            "iql",
+            "--model",
+            str(tmp_path / "m.zip"),
+            "--out",
+            str(tmp_path / "out" / "iql.onnx"),
+            "--check",
+            "300",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "agree on 100.00% of 300" in proc.stdout
+    assert (tmp_path / "out" / "iql.onnx").is_file() and (tmp_path / "out" / "iql.json").is_file()
+    bad = subprocess.run(
+        [sys.executable, "-m", "sb3_mets.export", "--algo", "lawnmower"], capture_output=True, text=True, timeout=120
+    )
+    assert bad.returncode == 2 and "planner" in bad.stderr and "Traceback" not in bad.stderr
