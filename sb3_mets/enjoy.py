@@ -25,6 +25,7 @@ __all__ = ["fly", "load_policy", "add_policy_arguments", "policy_from_arguments"
 def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], seed: int = 0):
     """(policy, env kwargs): a loaded model with its run's scenario, or a planner (``random`` seeded ``seed``)."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS, PLANNERS
+    from sb3_mets.common.mets_model import scenario_mismatch
     from sb3_mets.common.run_files import read_run_config
     from sb3_mets.envs import METSConfig
 
@@ -50,6 +51,9 @@ def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], s
     base = getattr(model, "env_config", None) or run_kwargs
     kwargs = {**base, **env_kwargs, **{k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}}
     METSConfig.from_kwargs(**kwargs)
+    message = scenario_mismatch(getattr(model, "env_config", None), kwargs)
+    if message is not None:
+        raise CLIError(f"{model_path}: {message}")
     return model, kwargs
 
 

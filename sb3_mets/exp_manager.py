@@ -28,12 +28,29 @@ from stable_baselines3.common.vec_env import VecEnv
 from sb3_mets.algos import ALGO_ENV_KWARGS
 from sb3_mets.common.callbacks import METSEvalCallback, METSMetricsCallback
 from sb3_mets.common.cli import CLIError
+from sb3_mets.common.progress_log import ContinuedCSVOutputFormat
 from sb3_mets.envs import METSConfig, make_vec_env
 
 __all__ = ["METSExperimentManager", "default_config_path", "EVAL_SEED_OFFSET"]
 
 #: evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``: other layouts than training's first ones
 EVAL_SEED_OFFSET = 100_000
+
+
+def accepted_parameters(cls: type) -> set[str]:
+    """Keyword parameters of an algorithm class's constructor, following ``**kwargs`` up its bases."""
+    import inspect
+
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters.values()
+        names |= {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            break
+    return names - {"self", "env", "_init_setup_model"}
 
 
 def default_config_path(algo: str) -> str:
@@ -48,6 +65,8 @@ class METSExperimentManager(ExperimentManager):
     last: METSExperimentManager | None = None
     #: how VecEnvs are built: "native" or "supersuit" (``make_vec_env``'s ``vec_env``)
     vec_env_kind: str = "native"
+    #: a run folder to continue (``--resume``): its model, timestep count, schedules and logs
+    resume_run: str | None = None
 
     def __init__(self, args, algo: str, env_id: str, *posargs, config: str | None = None, **kwargs) -> None:
         METSExperimentManager.last = self
@@ -56,16 +75,19 @@ class METSExperimentManager(ExperimentManager):
         self._cli_env_kwargs = dict(self.env_kwargs)
         self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
         self.n_uavs = 3
+        #: set when Ctrl-C or SIGTERM stopped the training (the model is saved all the same)
+        self.interrupted = False
+        if self.resume_run is not None:
+            self.save_path = self.resume_run.rstrip("/")
+            self.params_path = os.path.join(self.save_path, self.env_name)
+            self.trained_agent = os.path.join(self.save_path, f"{self.env_name}.zip")
+            self.continue_training = True
 
     # ------------------------------------------------------------------ hyperparameters
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
         if not os.path.isfile(self.config):
             raise CLIError(f"No hyperparameter file {self.config} for --algo {self.algo}; give one with -conf FILE.")
-        try:
-            with open(self.config) as f:
-                content = yaml.safe_load(f)
-        except yaml.YAMLError as err:
-            raise CLIError(f"{self.config} is not valid YAML: {err}") from err
+        content = self._read_config_file()
         key = self.env_name.gym_id
         if not isinstance(content, dict) or not (key in content or "default" in content):
             raise CLIError(f"{self.config} has no entry for {key!r} nor a 'default' one (RL Zoo format: env id keys).")
@@ -78,6 +100,7 @@ class METSExperimentManager(ExperimentManager):
         # the command line updates the file's env_kwargs (the Zoo replaces them)
         self.env_kwargs = {}  # so that the Zoo does not replace them
         hyperparams, saved = super().read_hyperparameters()
+        self._check_hyperparameter_keys(hyperparams)
         merged = {**yaml_env_kwargs, **self._cli_env_kwargs}
         needs = ALGO_ENV_KWARGS.get(self.algo, {})
         for k, v in needs.items():
@@ -92,6 +115,61 @@ class METSExperimentManager(ExperimentManager):
         saved["env_kwargs"] = merged
         self.eval_env_kwargs = eval_kwargs
         return hyperparams, saved
+
+    #: keys of a Zoo config entry that are the Zoo's (or ours), not the algorithm's
+    _ZOO_KEYS = frozenset(
+        {
+            "n_timesteps",
+            "n_envs",
+            "policy",
+            "env_wrapper",
+            "vec_env_wrapper",
+            "callback",
+            "frame_stack",
+            "normalize",
+            "normalize_kwargs",
+            "env_kwargs",
+            "eval_env_kwargs",
+            "policy_kwargs",
+        }
+    )
+
+    def _check_hyperparameter_keys(self, hyperparams: dict[str, Any]) -> None:
+        """Name a config or -params key the algorithm does not take (its constructor would fail with a traceback)."""
+        from sb3_mets.algos import ALGOS
+
+        allowed = accepted_parameters(ALGOS[self.algo])
+        unknown = sorted(k for k in hyperparams if k not in allowed and k not in self._ZOO_KEYS)
+        if unknown:
+            names = ", ".join(repr(k) for k in unknown)
+            listed = ", ".join(sorted(allowed | self._ZOO_KEYS - {"env", "policy_kwargs"}))
+            raise CLIError(
+                f"{names}: not {'a hyperparameter' if len(unknown) == 1 else 'hyperparameters'} of {self.algo} "
+                f"(from {self.config} or -params); allowed: {listed}, policy_kwargs."
+            )
+
+    def _read_config_file(self) -> Any:
+        """The -conf file: RL Zoo format (env-id keys), or a run's own ``METS-v0/config.yml`` (its hyperparameters,
+        as rl_zoo3 saves them), which is rewritten in Zoo format so that a run can be repeated from its folder."""
+        from sb3_mets.common.run_files import read_run_yaml
+
+        try:
+            with open(self.config) as f:
+                content = yaml.safe_load(f)
+        except yaml.constructor.ConstructorError:
+            content = read_run_yaml(self.config)  # rl_zoo3's saved config.yml holds OrderedDicts
+        except yaml.YAMLError as err:
+            raise CLIError(f"{self.config} is not valid YAML: {err}") from err
+        key = self.env_name.gym_id
+        if isinstance(content, dict) and key not in content and "default" not in content and "n_timesteps" in content:
+            import tempfile
+
+            folder = tempfile.mkdtemp(prefix="sb3_mets_conf_")
+            self.config = os.path.join(folder, "config.yml")
+            with open(self.config, "w") as f:
+                yaml.safe_dump({key: content}, f)
+            content = {key: content}
+        return content
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -110,7 +188,8 @@ class METSExperimentManager(ExperimentManager):
         log_dir = None if eval_env or no_log else self.save_path
         kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
         seed = self.seed + (EVAL_SEED_OFFSET if eval_env else 0)
-        return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, vec_env=self.vec_env_kind, **kwargs)
+        append = self.resume_run is not None and not eval_env
+        return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, vec_env=self.vec_env_kind, monitor_append=append, **kwargs)
 
     def create_callbacks(self) -> None:
         slots = self.n_envs * self.n_uavs  # agent-steps per VecEnv step
@@ -126,24 +205,58 @@ class METSExperimentManager(ExperimentManager):
             self.eval_freq = max(self.eval_freq // slots, 1)
             if self.verbose > 0:
                 print("Creating test environment")
-            self.callbacks.append(
-                METSEvalCallback(
-                    self.create_envs(self.n_eval_envs, eval_env=True),
-                    n_agents=self.n_uavs,
-                    seed=self.seed + EVAL_SEED_OFFSET,
-                    best_model_save_path=self.save_path,
-                    n_eval_episodes=self.n_eval_episodes,
-                    log_path=self.save_path,
-                    eval_freq=self.eval_freq,
-                    deterministic=True,
-                    verbose=self.verbose,
-                )
+            callback = METSEvalCallback(
+                self.create_envs(self.n_eval_envs, eval_env=True),
+                n_agents=self.n_uavs,
+                seed=self.seed + EVAL_SEED_OFFSET,
+                best_model_save_path=self.save_path,
+                n_eval_episodes=self.n_eval_episodes,
+                log_path=self.save_path,
+                eval_freq=self.eval_freq,
+                deterministic=True,
+                verbose=self.verbose,
             )
+            if self.resume_run is not None:
+                callback.resume_from(os.path.join(self.save_path, "evaluations.npz"))
+            self.callbacks.append(callback)
 
     # ------------------------------------------------------------------ training
+    def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
+        if self.resume_run is not None:  # the run's own config.yml and args.yml stay as they were
+            print(f"Resuming {self.save_path}")
+            return
+        super()._save_config(saved_hyperparams)
+
     def learn(self, model) -> None:
+        """The Zoo's ``learn``, continuing a resumed run's timestep count (so its schedules and logs go on) and
+        noting an interruption (Ctrl-C, SIGTERM) instead of hiding it."""
+        resume = self.resume_run is not None
         # stdout (and TensorBoard with -tb) as SB3 sets them up, plus progress.csv in the run folder
-        logger = configure_logger(self.verbose, model.tensorboard_log, self.algo.upper(), reset_num_timesteps=True)
-        logger.output_formats.append(make_output_format("csv", self.save_path))
+        logger = configure_logger(self.verbose, model.tensorboard_log, self.algo.upper(), reset_num_timesteps=not resume)
+        csv_path = os.path.join(self.save_path, "progress.csv")
+        logger.output_formats.append(
+            ContinuedCSVOutputFormat(csv_path) if resume else make_output_format("csv", self.save_path)
+        )
         model.set_logger(logger)
-        super().learn(model)
+        kwargs: dict[str, Any] = {}
+        if self.log_interval > -1:
+            kwargs["log_interval"] = self.log_interval
+        elif self.log_interval < -1:
+            kwargs["log_interval"] = None
+        if self.callbacks:
+            kwargs["callback"] = self.callbacks
+        steps = self.n_timesteps - model.num_timesteps if resume else self.n_timesteps
+        try:
+            if steps > 0:
+                model.learn(steps, reset_num_timesteps=not resume, **kwargs)
+            else:
+                print(f"{self.save_path} already has {model.num_timesteps} of {self.n_timesteps} timesteps: nothing to do.")
+        except KeyboardInterrupt:
+            self.interrupted = True
+        finally:
+            if self.callbacks:
+                self.callbacks[0].on_training_end()
+            try:
+                model.env.close()
+            except EOFError:
+                pass

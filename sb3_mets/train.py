@@ -8,7 +8,17 @@ Every flag of rl_zoo3's ``train`` works (its parser is used as it is); budgets (
 ``--save-freq``) count agent-steps, one per UAV (SPEC §6). Two flags are ours: ``--vec-env native|supersuit``
 picks how the VecEnv is built (native by default; the Zoo's dummy/subproc do not apply), and
 ``--final-eval N`` flies the final model for N episodes after training (seeds 0..N-1, deterministic) and
-prints their metrics.
+prints their metrics; ``--resume RUN_FOLDER`` continues an interrupted run (below).
+
+Nothing is lost on an interruption: Ctrl-C (SIGINT) or SIGTERM stops the training, saves the model (and, with
+``--save-replay-buffer``, an off-policy learner's replay) in the run folder, prints how to resume and exits with
+status 130. ``python -m sb3_mets.train --resume logs/ALGO/METS-v0_N`` then continues it in the same folder,
+from the saved timestep count (so the learning-rate and exploration schedules go on where they stopped), with
+the run's own ``config.yml`` and ``args.yml``, appending to its ``progress.csv``, ``monitor.csv`` and
+``evaluations.npz``. (The episodes in flight at the interruption are restarted, and the random streams are new
+ones: a resumed run is not bit-identical to an uninterrupted one.) Models and results are written atomically.
+A run's ``config.yml`` is also a valid ``-conf`` file: ``-conf logs/ALGO/METS-v0_N/METS-v0/config.yml`` repeats
+its hyperparameters.
 
 Runs land in ``logs/ALGO/METS-v0_N/``: the final ``METS-v0.zip``, ``best_model.zip``, ``evaluations.npz``,
 ``monitor.csv``, ``progress.csv`` and ``METS-v0/config.yml``, ``args.yml``. Hyperparameters:
@@ -18,6 +28,7 @@ Runs land in ``logs/ALGO/METS-v0_N/``: the final ``METS-v0.zip``, ``best_model.z
 from __future__ import annotations
 
 import os
+import signal
 import sys
 
 import yaml
@@ -33,6 +44,62 @@ def _flag_value(argv: list[str], *names: str) -> str | None:
     return None
 
 
+def _resume_arguments(run: str) -> list[str]:
+    """The command line that continues run folder ``run``: its args.yml, with its config.yml as -conf."""
+    from sb3_mets.common.cli import CLIError
+    from sb3_mets.common.run_files import read_run_yaml
+
+    params = os.path.join(run, "METS-v0")
+    for name in ("args.yml", "config.yml"):
+        if not os.path.isfile(os.path.join(params, name)):
+            raise CLIError(f"--resume {run!r}: no {name} in {params}; allowed: a run folder made by sb3_mets.train.")
+    if not os.path.isfile(os.path.join(run, "METS-v0.zip")):
+        raise CLIError(f"--resume {run!r}: no saved model METS-v0.zip in it to continue from.")
+    args = read_run_yaml(os.path.join(params, "args.yml"))
+    out = ["--algo", str(args["algo"]), "--env", "METS-v0", "-conf", os.path.join(params, "config.yml")]
+    flags = {
+        "n_timesteps": "-n",
+        "seed": "--seed",
+        "log_folder": "-f",
+        "eval_freq": "--eval-freq",
+        "eval_episodes": "--eval-episodes",
+        "n_eval_envs": "--n-eval-envs",
+        "save_freq": "--save-freq",
+        "num_threads": "--num-threads",
+        "device": "--device",
+        "log_interval": "--log-interval",
+        "verbose": "--verbose",
+    }
+    for key, flag in flags.items():
+        if args.get(key) is not None:
+            out += [flag, str(args[key])]
+    if args.get("tensorboard_log"):
+        out += ["-tb", str(args["tensorboard_log"])]
+    if args.get("save_replay_buffer"):
+        out.append("--save-replay-buffer")
+    if args.get("vec_env"):
+        out += ["--vec-env", str(args["vec_env"])]
+    return out
+
+
+def _check_writable(folder: str) -> None:
+    """Fail before training, not after it, when the log folder cannot be written."""
+    import tempfile
+
+    from sb3_mets.common.cli import CLIError
+
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write_test_"):
+            pass
+    except OSError as err:
+        raise CLIError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
+
+
+def _raise_interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     import rl_zoo3.train as zoo_train
     from rl_zoo3.utils import ALGOS as ZOO_ALGOS
@@ -44,6 +111,15 @@ def main(argv: list[str] | None = None) -> int:
     from sb3_mets.exp_manager import METSExperimentManager
 
     argv = list(sys.argv[1:] if argv is None else argv)
+    resume = None
+    if "--resume" in argv:
+        i = argv.index("--resume")
+        resume = argv[i + 1] if i + 1 < len(argv) else ""
+        try:
+            argv = _resume_arguments(resume) + argv[:i] + argv[i + 2 :]
+        except CLIError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     vec_env = "native"
     if "--vec-env" in argv:
         i = argv.index("--vec-env")
@@ -83,18 +159,42 @@ def main(argv: list[str] | None = None) -> int:
     ZOO_ALGOS.update(ALGOS)
     zoo_train.ExperimentManager = METSExperimentManager
     METSExperimentManager.vec_env_kind = vec_env
-    old_argv = sys.argv
+    METSExperimentManager.resume_run = resume
+    METSExperimentManager.last = None
+    old_argv, old_sigterm = sys.argv, signal.getsignal(signal.SIGTERM)
     sys.argv = ["python -m sb3_mets.train", *argv]
+    signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM stops the training as Ctrl-C does: saved, resumable
     try:
+        if "-h" not in argv and "--help" not in argv:
+            _check_writable(_flag_value(argv, "-f", "--log-folder") or "logs")
         zoo_train.train()
         manager = METSExperimentManager.last
+        if manager is not None and manager.interrupted:
+            print(
+                f"\nTraining interrupted; the model is saved in {manager.save_path}. Resume it with:\n"
+                f"  python -m sb3_mets.train --resume {manager.save_path}",
+                file=sys.stderr,
+            )
+            return 130
         if final_eval and manager is not None:
             _final_evaluation(manager, final_eval)
+    except KeyboardInterrupt:  # before training started (or while saving): nothing half-written is left
+        print("\ninterrupted before the training started or while saving; nothing to resume.", file=sys.stderr)
+        return 130
+    except OSError as err:
+        print(
+            f"error: could not write {err.filename or 'a file'}: {err.strerror or err}. The files written before "
+            "are intact (every write goes to a temporary file first).",
+            file=sys.stderr,
+        )
+        return 2
     except (CLIError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     finally:
         sys.argv = old_argv
+        signal.signal(signal.SIGTERM, old_sigterm)
+        METSExperimentManager.resume_run = None
     return 0
 
 

@@ -60,6 +60,33 @@ class METSEvalCallback(EvalCallback):
         self.eval_seed = seed
         self.evaluations_metrics: dict[str, list[list[float]]] = {k: [] for k in METRIC_KEYS}
 
+    def _save_evaluations(self) -> None:
+        from sb3_mets.common.io import atomic_open
+
+        path = self.log_path if self.log_path.endswith(".npz") else self.log_path + ".npz"
+        with atomic_open(path, "wb") as f:  # a crash mid-write keeps the previous file
+            np.savez(
+                f,
+                timesteps=self.evaluations_timesteps,
+                results=self.evaluations_results,
+                ep_lengths=self.evaluations_length,
+                **{k: np.array(v) for k, v in self.evaluations_metrics.items()},
+            )
+
+    def resume_from(self, path: str) -> None:
+        """Continue the evaluations of an interrupted run: its ``evaluations.npz`` and best mean reward."""
+        if not os.path.isfile(path):
+            return
+        with np.load(path) as data:
+            self.evaluations_timesteps = data["timesteps"].tolist()
+            self.evaluations_results = data["results"].tolist()
+            self.evaluations_length = data["ep_lengths"].tolist()
+            for k in METRIC_KEYS:
+                if k in data.files:
+                    self.evaluations_metrics[k] = data[k].tolist()
+        if self.evaluations_results:
+            self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
+
     def _on_step(self) -> bool:
         if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
             return True
@@ -83,13 +110,7 @@ class METSEvalCallback(EvalCallback):
         for k in METRIC_KEYS:
             self.evaluations_metrics[k].append([e[k] for e in episodes])
         if self.log_path is not None:
-            np.savez(
-                self.log_path,
-                timesteps=self.evaluations_timesteps,
-                results=self.evaluations_results,
-                ep_lengths=self.evaluations_length,
-                **{k: np.array(v) for k, v in self.evaluations_metrics.items()},
-            )
+            self._save_evaluations()
         stats = summarize(episodes)
         mean_reward, std_reward = stats["episode_reward"]
         self.last_mean_reward = mean_reward

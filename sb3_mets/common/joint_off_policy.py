@@ -17,6 +17,7 @@ and the buffer count joint transitions (one per env copy and env step).
 
 from __future__ import annotations
 
+import os
 from typing import Any, ClassVar
 
 import numpy as np
@@ -51,6 +52,12 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
     :param exploration_initial_eps: ε at the start
     :param exploration_final_eps: ε after the annealing
     :param max_grad_norm: gradient-norm clip
+    :param bootstrap_time_limit: treat the time-limit end of an episode as a truncation and bootstrap from the
+        value of its last state (SB3's convention); None: only for a learner that does not read the global state.
+        The state holds the fraction of time left (SPEC §3), so for a value of the state the horizon is part of
+        the task: the last state is then a true terminal state. Bootstrapping from it would ask the network for
+        the value of a state it is never trained on (no transition starts there), an estimate nothing corrects;
+        measured on QMIX, that let Q_tot grow without bound and the greedy policy collapse (docs/algorithms.md).
     :param n_agents: UAVs per env copy; None: read from the METS env's config
     """
 
@@ -74,6 +81,7 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         exploration_initial_eps: float = 1.0,
         exploration_final_eps: float = 0.05,
         max_grad_norm: float = 10.0,
+        bootstrap_time_limit: bool | None = None,
         n_agents: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -110,6 +118,7 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         self.exploration_final_eps = exploration_final_eps
         self.exploration_rate = exploration_initial_eps
         self.max_grad_norm = max_grad_norm
+        self.bootstrap_time_limit = (not self.uses_state) if bootstrap_time_limit is None else bootstrap_time_limit
         self._bind_mets_env(n_agents)
         problems = []
         if batch_size < 1:
@@ -138,6 +147,7 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
             n_envs=self.n_envs,
             n_agents=self.n_agents,
             store_state=self.uses_state,
+            handle_timeout_termination=self.bootstrap_time_limit,
         )
         self.policy = self.policy_class(  # type: ignore[assignment]
             self.observation_space, self.action_space, self.lr_schedule, n_agents=self.n_agents, **self.policy_kwargs
@@ -151,8 +161,35 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
     def _excluded_save_params(self) -> list[str]:
         return [*super()._excluded_save_params(), "exploration_schedule"]
 
+    def save_replay_buffer(self, path) -> None:
+        """SB3's, atomically for a file path (a temporary file, then a rename)."""
+        if isinstance(path, (str, os.PathLike)):
+            from stable_baselines3.common.save_util import save_to_pkl
+
+            from sb3_mets.common.io import atomic_open
+
+            with atomic_open(path, "wb") as f:
+                save_to_pkl(f, self.replay_buffer, self.verbose)
+        else:
+            super().save_replay_buffer(path)
+
     def _get_torch_save_params(self) -> tuple[list[str], list[str]]:
         return ["policy", *(f"policy.{name}" for name in self.policy.optimizer_names)], []
+
+    def load_replay_buffer(self, path, truncate_last_traj: bool = True) -> None:
+        """Load a replay saved by :meth:`save_replay_buffer` (SB3's asks for its own ReplayBuffer class)."""
+        from stable_baselines3.common.save_util import load_from_pkl
+
+        buffer = load_from_pkl(path, self.verbose)
+        if not isinstance(buffer, JointReplayBuffer):
+            raise ValueError(f"{path} holds a {type(buffer).__name__}, not the JointReplayBuffer of {type(self).__name__}.")
+        if (buffer.n_copies, buffer.n_agents) != (self.replay_buffer.n_copies, self.replay_buffer.n_agents):
+            raise ValueError(
+                f"{path} was filled by {buffer.n_copies} env copies of {buffer.n_agents} UAVs; this run has "
+                f"{self.replay_buffer.n_copies} of {self.replay_buffer.n_agents}."
+            )
+        buffer.device = self.device
+        self.replay_buffer = buffer
 
     def _optimizers(self) -> list[th.optim.Optimizer]:
         return [getattr(self.policy, name) for name in self.policy.optimizer_names]

@@ -2,9 +2,36 @@
 
 from __future__ import annotations
 
+import os
+import pathlib
 from typing import Any
 
-__all__ = ["mets_config_of", "METSModelMixin"]
+__all__ = ["mets_config_of", "METSModelMixin", "scenario_mismatch", "SHAPE_KEYS"]
+
+#: scenario keys that set the size or meaning of the observation: a model acts only where they are its own
+SHAPE_KEYS = ("grid_size", "n_uavs", "obstacle_radius", "gcla", "agent_id", "obs_type", "privileged_state")
+
+
+def scenario_mismatch(model_config: dict[str, Any] | None, asked: dict[str, Any]) -> str | None:
+    """None if a model made for ``model_config`` can act in the scenario ``asked`` (config values), else a
+    message naming each differing key, e.g. "grid_size (20, 20) in the model vs (30, 30) asked"."""
+    from sb3_mets.envs import METSConfig
+
+    if not model_config:
+        return None
+    mine = METSConfig.from_kwargs(**model_config).to_dict()
+    theirs = METSConfig.from_kwargs(**asked).to_dict()
+    diffs = [f"{k} {_show(mine[k])} in the model vs {_show(theirs[k])} asked" for k in SHAPE_KEYS if mine[k] != theirs[k]]
+    if not diffs:
+        return None
+    return (
+        "the model was made for another scenario: " + "; ".join(diffs) + ". These keys set the observation, so the "
+        "model cannot act there; allowed: the model's values for them (others, such as max_steps or n_targets, may change)."
+    )
+
+
+def _show(v: Any) -> str:
+    return f"{tuple(v)[0]}×{tuple(v)[1]}" if isinstance(v, (list, tuple)) and len(v) == 2 else repr(v)
 
 
 def mets_config_of(env: Any):
@@ -26,6 +53,45 @@ class METSModelMixin:
 
     n_agents: int | None
     env_config: dict[str, Any] | None
+
+    def save(self, path, exclude=None, include=None) -> None:
+        """SB3's ``save``, atomically for a file path: written to a temporary file, then renamed, so that a crash
+        (or a full disk) mid-write leaves the previous model file intact."""
+        if isinstance(path, (str, os.PathLike)):
+            from sb3_mets.common.io import atomic_open
+
+            path = pathlib.Path(path)
+            if path.suffix == "":
+                path = path.with_suffix(".zip")  # as SB3 names it
+            with atomic_open(path, "wb") as f:
+                super().save(f, exclude=exclude, include=include)  # type: ignore[misc]
+        else:
+            super().save(path, exclude=exclude, include=include)  # type: ignore[misc]
+
+    @classmethod
+    def load(cls, path, env=None, device="auto", custom_objects=None, print_system_info=False, force_reset=True, **kwargs):
+        """SB3's ``load``; for an env of another METS scenario, the error names the differing config keys."""
+        try:
+            return super().load(  # type: ignore[misc]
+                path,
+                env=env,
+                device=device,
+                custom_objects=custom_objects,
+                print_system_info=print_system_info,
+                force_reset=force_reset,
+                **kwargs,
+            )
+        except ValueError as err:
+            config = mets_config_of(env)
+            if config is None or "do not match" not in str(err):
+                raise
+            from stable_baselines3.common.save_util import load_from_zip_file
+
+            data, _, _ = load_from_zip_file(path, device="cpu", print_system_info=False)
+            message = scenario_mismatch((data or {}).get("env_config"), config.to_dict())
+            if message is None:
+                raise
+            raise ValueError(f"{path}: {message}") from err
 
     def _mets_config(self):
         return mets_config_of(getattr(self, "env", None))

@@ -75,6 +75,24 @@ def zone_matrix(nx: int, ny: int) -> np.ndarray:
     return m
 
 
+def check_actions(actions, shape: tuple[int, ...], meaning: str) -> np.ndarray:
+    """``actions`` as an integer array of ``shape``, or a ValueError naming what is wrong and what is allowed."""
+    a = np.asarray(actions)
+    if a.dtype.kind in "iu" and a.shape == shape and a.min() >= 0 and a.max() <= 8:
+        return a  # the common case, checked in three reductions
+    if a.shape != shape:
+        raise ValueError(f"actions of shape {a.shape} are invalid; allowed: shape {shape} {meaning}.")
+    if a.dtype.kind not in "iu":
+        if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
+            a = a.astype(np.int64)
+        else:
+            raise ValueError(f"actions of dtype {a.dtype} are invalid; allowed: integers 0..8 (Fig. 3's moves).")
+    if a.size and (a.min() < 0 or a.max() > 8):
+        bad = a[(a < 0) | (a > 8)].ravel()[0]
+        raise ValueError(f"action {bad} is invalid; allowed: integers 0..8 ({', '.join(ACTION_NAMES)}).")
+    return a.astype(np.intp, copy=False)
+
+
 class METSCore:
     """``n_copies`` METS scenarios stepped together (SPEC §1–§4).
 
@@ -296,21 +314,7 @@ class METSCore:
     # ------------------------------------------------------------------ one step
     def check_actions(self, actions) -> np.ndarray:
         """Validate a batch of actions, shape (n_copies, n_uavs), integers in [0, 8]; returns an int array."""
-        a = np.asarray(actions)
-        shape = (self.n_copies, self.n_uavs)
-        if a.dtype.kind in "iu" and a.shape == shape and a.min() >= 0 and a.max() <= 8:
-            return a  # the common case, checked in three reductions
-        if a.shape != shape:
-            raise ValueError(f"actions of shape {a.shape} are invalid; allowed: shape {shape} (copies, UAVs).")
-        if a.dtype.kind not in "iu":
-            if a.dtype.kind == "f" and np.all(np.isfinite(a)) and np.all(a == np.round(a)):
-                a = a.astype(np.int64)
-            else:
-                raise ValueError(f"actions of dtype {a.dtype} are invalid; allowed: integers 0..8 (Fig. 3's moves).")
-        if a.size and (a.min() < 0 or a.max() > 8):
-            bad = a[(a < 0) | (a > 8)].ravel()[0]
-            raise ValueError(f"action {bad} is invalid; allowed: integers 0..8 ({', '.join(ACTION_NAMES)}).")
-        return a.astype(np.intp, copy=False)
+        return check_actions(actions, (self.n_copies, self.n_uavs), "(copies, UAVs)")
 
     def step(self, actions) -> tuple[np.ndarray, np.ndarray]:
         """Advance every copy one step. Returns (reward (n_copies,), done (n_copies,)); done = truncated."""

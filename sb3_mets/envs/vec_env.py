@@ -24,7 +24,7 @@ from stable_baselines3.common.vec_env import VecMonitor
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from sb3_mets.envs.config import METSConfig
-from sb3_mets.envs.core import METRIC_KEYS
+from sb3_mets.envs.core import METRIC_KEYS, check_actions
 from sb3_mets.envs.mets_v0 import METSParallelEnv
 
 __all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS"]
@@ -57,6 +57,12 @@ class SuperSuitVecEnv(SB3VecEnvWrapper):
         observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
         return observations
 
+    def step_async(self, actions) -> None:
+        """Checked as the native VecEnv checks them (SuperSuit's own errors name no allowed values)."""
+        a = np.asarray(actions)
+        a = check_actions(a.reshape(-1) if a.shape == (self.num_envs, 1) else a, (self.num_envs,), "(one per slot)")
+        self.venv.step_async(a)
+
     def step_wait(self):
         observations, rewards, terminations, truncations, infos = self.venv.step_wait()
         terminations = np.asarray(terminations, dtype=bool)
@@ -80,10 +86,15 @@ class METSVecMonitor(VecMonitor):
     unchanged; the monitor CSV gets one row per env copy's episode, not one per UAV.
     """
 
-    def __init__(self, venv, n_agents: int, filename: str | None = None) -> None:
-        super().__init__(venv, filename=filename, info_keywords=METRIC_KEYS)
+    def __init__(self, venv, n_agents: int, filename: str | None = None, append: bool = False) -> None:
+        from stable_baselines3.common.monitor import ResultsWriter
+
+        super().__init__(venv, filename=None, info_keywords=METRIC_KEYS)
         self.n_agents = n_agents
-        self._writer, self.results_writer = self.results_writer, None
+        self._writer = None
+        if filename is not None:  # ``append``: continue the file of an interrupted run instead of replacing it
+            header = {"t_start": self.t_start, "env_id": "METS-v0"}
+            self._writer = ResultsWriter(filename, header=header, extra_keys=METRIC_KEYS, override_existing=not append)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         """SB3's reset, also taking ``seed`` (copy i gets ``seed + i``) as Gymnasium-style callers pass it."""
@@ -114,6 +125,7 @@ def make_vec_env(
     config: METSConfig | None = None,
     vec_env: str = "native",
     render_mode: str | None = None,
+    monitor_append: bool = False,
     **kwargs: Any,
 ):
     """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v0 envs: ``n_copies * n_uavs`` slots, the UAVs of a
@@ -126,6 +138,7 @@ def make_vec_env(
     :param config: a :class:`METSConfig`, or give its values as keyword arguments
     :param vec_env: ``"native"`` (:class:`METSVecEnv`, one batched core) or ``"supersuit"``
     :param render_mode: None or ``"rgb_array"``
+    :param monitor_append: append to an existing ``monitor.csv`` (a resumed run) instead of replacing it
     """
     if not isinstance(n_copies, (int, np.integer)) or n_copies < 1:
         raise ValueError(f"n_copies={n_copies!r} is invalid; allowed: an integer >= 1.")
@@ -146,7 +159,7 @@ def make_vec_env(
         if monitor_dir is not None:
             os.makedirs(monitor_dir, exist_ok=True)
             filename = os.path.join(monitor_dir, "monitor.csv")
-        venv = METSVecMonitor(venv, n_agents=config.n_uavs, filename=filename)
+        venv = METSVecMonitor(venv, n_agents=config.n_uavs, filename=filename, append=monitor_append)
     if seed is not None:
         venv.seed(seed)
     venv.mets_config = config
