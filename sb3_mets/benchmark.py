@@ -5,6 +5,7 @@ alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64,
 native VecEnv's resident memory at 256 copies (1 core).
 ``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
 zoo config, collection and updates together (2 cores).
+``soak``: 10,000 random episodes on the native VecEnv, resident memory sampled along the way (it must stay flat).
 ``latency``: decision time per UAV of a saved and loaded ETS-MAPPO actor, observation in, action out, for 3 to
 10 UAVs and growing maps (the paper's Fig. 11), one UAV deciding alone (1 core): with SB3 (``predict``) and
 with the exported ONNX actor (``sb3_mets.deploy.OnnxActor``, when onnxruntime is installed).
@@ -308,8 +309,52 @@ def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> li
     return rows
 
 
-BENCHMARKS = {"env": run_env_benchmarks, "train": run_train_benchmarks, "latency": run_latency_benchmarks}
-CORES = {"env": 1, "train": 2, "latency": 1}
+def soak(env_kwargs: dict, episodes: int, copies: int = 50, samples: int = 10, seed: int = 0) -> dict[str, Any]:
+    """Run ``episodes`` random-policy episodes on the native VecEnv (``copies`` at once) and sample the resident
+    memory ``samples`` times along the way: a leak shows as growth from the first sample to the last."""
+    from sb3_mets.envs import make_vec_env
+
+    venv = make_vec_env(copies, seed=seed, **env_kwargs)
+    rng = np.random.default_rng(seed)
+    venv.reset()
+    done_episodes, rss, t0 = 0, [], time.perf_counter()
+    every = max(episodes // samples, 1)
+    next_sample = every
+    while done_episodes < episodes:
+        _, _, dones, _ = venv.step(rng.integers(0, 9, venv.num_envs))
+        done_episodes += int(dones[:: venv.config.n_uavs].sum())
+        if done_episodes >= next_sample:
+            rss.append(_rss_mb())
+            next_sample += every
+    venv.close()
+    return {
+        "benchmark": "soak",
+        "path": f"native/{copies}",
+        "episodes": done_episodes,
+        "seconds": time.perf_counter() - t0,
+        "rss_mb": rss,
+        "growth_mb": rss[-1] - rss[0],
+    }
+
+
+def run_soak_benchmarks(env_kwargs: dict, seconds: float, repeats: int, episodes: int = 10_000) -> list[dict]:
+    row = soak(env_kwargs, episodes)
+    print(
+        f"  {row['episodes']} episodes in {row['seconds']:.1f} s: resident memory "
+        + " ".join(f"{m:.1f}" for m in row["rss_mb"])
+        + f" MB (first to last sample: {row['growth_mb']:+.1f} MB)",
+        flush=True,
+    )
+    return [row]
+
+
+BENCHMARKS = {
+    "env": run_env_benchmarks,
+    "train": run_train_benchmarks,
+    "latency": run_latency_benchmarks,
+    "soak": run_soak_benchmarks,
+}
+CORES = {"env": 1, "train": 2, "latency": 1, "soak": 1}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -322,8 +367,11 @@ def main(argv: list[str] | None = None) -> int:
         "--cores", type=int, default=None, help="CPU cores to pin to (default: 1 for env and latency, 2 for train)"
     )
     parser.add_argument("--algo", nargs="*", default=None, help="train: algorithms to time (default mappo ets_mappo)")
+    parser.add_argument("--episodes", type=int, default=10_000, help="soak: episodes to run")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
     args = parser.parse_args(argv)
+    if args.episodes < 1:
+        parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
     if args.repeats < 1 or args.seconds <= 0 or (args.cores is not None and args.cores < 1):
         parser.error("--repeats and --cores must be >= 1 and --seconds > 0.")
     from sb3_mets.algos import ALGOS
@@ -347,6 +395,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{name}] {pins[name]}, {cores} torch thread(s)")
             if name == "train" and args.algo:
                 rows += run_train_benchmarks(args.env_kwargs, args.seconds, args.repeats, tuple(args.algo))
+            elif name == "soak":
+                rows += run_soak_benchmarks(args.env_kwargs, args.seconds, args.repeats, args.episodes)
             else:
                 rows += bench(args.env_kwargs, args.seconds, args.repeats)
     pinned = pins

@@ -96,6 +96,19 @@ def _check_writable(folder: str) -> None:
         raise CLIError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
 
 
+def _discard_empty_run(resume: str | None) -> None:
+    """Remove the run folder this command made if it failed before saving any model (no empty runs left)."""
+    import shutil
+
+    from sb3_mets.exp_manager import METSExperimentManager
+
+    manager = METSExperimentManager.last
+    if resume is not None or manager is None or not os.path.isdir(manager.save_path):
+        return
+    if not any(name.endswith(".zip") for name in os.listdir(manager.save_path)):
+        shutil.rmtree(manager.save_path, ignore_errors=True)
+
+
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
@@ -189,6 +202,7 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     except (CLIError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
+        _discard_empty_run(resume)
         print(f"error: {err}", file=sys.stderr)
         return 2
     finally:

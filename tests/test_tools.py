@@ -110,3 +110,12 @@ def test_lawnmower_paths_cover_the_map_and_it_flies_them():
     assert dones.all() and infos[0]["coverage_rate"] == 1.0  # the whole sweep fits in 120 steps
     obs, _, _, _ = venv.step(planner.predict(obs)[0])  # a new episode restarts the sweep
     assert (planner._progress <= 2).all()
+
+
+def test_soak_runs_the_episodes_and_samples_memory():
+    from sb3_mets.benchmark import soak
+
+    row = soak({"max_steps": 5}, episodes=200, copies=10, samples=4)
+    assert row["episodes"] >= 200 and len(row["rss_mb"]) == 4 and all(m > 0 for m in row["rss_mb"])
+    proc = _run("sb3_mets.benchmark", "soak", "--episodes", "0")
+    assert proc.returncode == 2 and "--episodes 0 is invalid" in proc.stderr

@@ -126,11 +126,21 @@ def test_continue_training_and_enjoy(trained):
         (["--algo", "mappo", "-conf", "missing.yml"], "No hyperparameter file"),
         (["--algo", "mappo", "-i", "nope.zip"], "no such model file"),
         (["--algo", "mappo", "--vec-env", "subproc"], "--vec-env 'subproc' is invalid"),
+        (["--algo", "mappo", "-conf", "badkey.yml"], "'n_epoch': not a hyperparameter of mappo"),
+        (["--algo", "mappo", "-i", "broken.zip"], "wasn't a zip-file"),
+        (
+            ["--algo", "ets_mappo", "-i", "logs/ets_mappo/METS-v0_1/METS-v0.zip", "--env-kwargs", "grid_size:[12,12]"],
+            "grid_size 20×20 in the model vs 12×12 asked",
+        ),
+        (["--algo", "mappo", "-f", "bad.yml/logs"], "cannot write to the log folder"),
+        (["--resume", "logs/nowhere"], "no args.yml"),
     ],
 )
 def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, message):
     cwd, _ = trained
     (cwd / "bad.yml").write_text("default:\n  n_timesteps: [1, 2\n  policy: x\n")
+    (cwd / "broken.zip").write_bytes(b"not a zip")
+    (cwd / "badkey.yml").write_text("default:\n  n_timesteps: 1000\n  policy: MAPPOPolicy\n  n_epoch: 3\n")
     before = _digest(cwd / "logs")
     proc = _run("sb3_mets.train", *args, "-f", "logs", *TINY, cwd=cwd)
     assert proc.returncode != 0
