@@ -15,6 +15,7 @@ What differs from the RL Zoo, and why:
 from __future__ import annotations
 
 import os
+import time
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,50 @@ __all__ = ["METSExperimentManager", "default_config_path", "EVAL_SEED_OFFSET"]
 
 #: evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``: other layouts than training's first ones
 EVAL_SEED_OFFSET = 100_000
+
+
+def write_study_report(study, prefix: str, metric: str) -> list[str]:
+    """``prefix``.csv (one row per trial: number, state, value, params, times) and, when trials have finished,
+    ``prefix``_history.png and ``prefix``_importances.png (Optuna's matplotlib plots)."""
+    import warnings
+
+    from sb3_mets.common.io import atomic_open, write_csv
+
+    names = sorted({k for t in study.trials for k in t.params})
+    rows = [
+        {
+            "number": t.number,
+            "state": t.state.name,
+            metric: t.value,
+            **{f"params_{k}": t.params.get(k) for k in names},
+            "datetime_start": t.datetime_start,
+            "datetime_complete": t.datetime_complete,
+        }
+        for t in study.trials
+    ]
+    fields = ["number", "state", metric, *[f"params_{k}" for k in names], "datetime_start", "datetime_complete"]
+    paths = [f"{prefix}.csv"]
+    write_csv(paths[0], rows, fields)
+    complete = [t for t in study.trials if t.state.name == "COMPLETE"]
+    with warnings.catch_warnings():  # Optuna marks its matplotlib plots experimental
+        warnings.simplefilter("ignore")
+        from optuna.visualization import matplotlib as optuna_plots
+
+        plots = [("history", optuna_plots.plot_optimization_history)]
+        if len(complete) >= 2 and names:
+            plots.append(("importances", optuna_plots.plot_param_importances))
+        for name, plot in plots if complete else []:
+            try:
+                ax = plot(study)
+            except (ValueError, RuntimeError, ImportError) as err:  # e.g. importances of constant values
+                print(f"no {name} plot: {err}")
+                continue
+            fig = ax.figure if hasattr(ax, "figure") else ax[0].figure
+            with atomic_open(f"{prefix}_{name}.png", "wb") as f:
+                fig.savefig(f, format="png", bbox_inches="tight")
+            paths.append(f"{prefix}_{name}.png")
+    print("Wrote " + ", ".join(paths))
+    return paths
 
 
 def accepted_parameters(cls: type) -> set[str]:
@@ -67,6 +112,8 @@ class METSExperimentManager(ExperimentManager):
     vec_env_kind: str = "native"
     #: a run folder to continue (``--resume``): its model, timestep count, schedules and logs
     resume_run: str | None = None
+    #: what an Optuna trial maximizes (``--optimize-metric``): a METS metric's mean over evaluation episodes
+    optimize_metric: str = "episode_reward"
 
     def __init__(self, args, algo: str, env_id: str, *posargs, config: str | None = None, **kwargs) -> None:
         METSExperimentManager.last = self
@@ -219,6 +266,103 @@ class METSExperimentManager(ExperimentManager):
             if self.resume_run is not None:
                 callback.resume_from(os.path.join(self.save_path, "evaluations.npz"))
             self.callbacks.append(callback)
+
+    # ------------------------------------------------------------------ hyperparameter search
+    def objective(self, trial) -> float:
+        """One Optuna trial: sampled hyperparameters (``sb3_mets.hpo``), trained for ``n_timesteps`` with
+        ``n_evaluations`` team-episode evaluations, each reported to the pruner; returns the last one's metric.
+        Trial k is seeded ``seed + k`` (reproducible, and different layouts for different trials)."""
+        import optuna
+        from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
+
+        from sb3_mets.algos import ALGOS
+        from sb3_mets.common.callbacks import METSTrialEvalCallback
+
+        kwargs = self._hyperparams.copy()
+        sampled = HYPERPARAMS_SAMPLER[self.algo](trial, 9, self.n_envs, {})
+        if "policy_kwargs" in sampled:
+            sampled["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), **sampled["policy_kwargs"]}
+        kwargs.update(sampled)
+        env = self.create_envs(self.n_envs, no_log=True)
+        model = ALGOS[self.algo](env=env, seed=self.seed + trial.number, verbose=0, device=self.device, **kwargs)
+        eval_env = self.create_envs(self.n_eval_envs, eval_env=True)
+        slots = self.n_envs * self.n_uavs
+        path = (
+            None if self.optimization_log_path is None else os.path.join(self.optimization_log_path, f"trial_{trial.number}")
+        )
+        callback = METSTrialEvalCallback(
+            eval_env,
+            trial,
+            n_agents=self.n_uavs,
+            metric=self.optimize_metric,
+            seed=self.seed + EVAL_SEED_OFFSET,
+            n_eval_episodes=self.n_eval_episodes,
+            eval_freq=max(int(self.n_timesteps / self.n_evaluations) // slots, 1),
+            deterministic=True,
+            best_model_save_path=path,
+            log_path=path,
+            verbose=1 if self.verbose >= 2 else 0,
+        )
+        try:
+            model.learn(self.n_timesteps, callback=callback)
+        except (AssertionError, ValueError) as err:  # sampled values that do not fit together (or NaNs)
+            print(f"trial {trial.number} pruned: {err}")
+            raise optuna.TrialPruned() from err
+        finally:
+            env.close()
+            eval_env.close()
+        if callback.is_pruned:
+            raise optuna.TrialPruned()
+        return callback.last_metric
+
+    def hyperparameters_optimization(self) -> None:
+        """The Zoo's search on shared storage (a journal file ``*.log``, ``sqlite:///...`` or ``postgresql://...``):
+        workers started with the same ``--storage`` and ``--study-name`` share one study, and
+        ``--max-total-trials`` bounds it over all of them. Writes the trials (CSV) and the optimization history
+        and parameter importances (PNG, matplotlib) beside each other under ``-f LOG/ALGO/``."""
+        import optuna
+        from optuna.trial import TrialState
+
+        storage: Any = self.storage
+        if storage is not None and storage.endswith(".log"):
+            os.makedirs(os.path.dirname(os.path.abspath(storage)), exist_ok=True)
+            storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+        for attempt in range(5):
+            try:
+                study = optuna.create_study(
+                    sampler=self._create_sampler(self.sampler),
+                    pruner=self._create_pruner(self.pruner),
+                    storage=storage,
+                    study_name=self.study_name,
+                    load_if_exists=True,
+                    direction="maximize",
+                )
+                break
+            except Exception as err:  # noqa: BLE001 - see below
+                # workers started together on a fresh database race to create Optuna's tables: the losers
+                # get a unique-key violation, and find the tables there when they try again
+                if attempt == 4 or "IntegrityError" not in type(err).__name__:
+                    raise
+                time.sleep(0.5 * (attempt + 1))
+        counted = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+        try:
+            if self.max_total_trials is not None:
+                left = self.max_total_trials - len(study.get_trials(states=counted))
+                if left > 0:
+                    stop = optuna.study.MaxTrialsCallback(self.max_total_trials, states=counted)
+                    study.optimize(self.objective, n_jobs=self.n_jobs, callbacks=[stop], gc_after_trial=True)
+            else:
+                study.optimize(self.objective, n_jobs=self.n_jobs, n_trials=self.n_trials, gc_after_trial=True)
+        except KeyboardInterrupt:
+            pass
+        finished = study.get_trials(states=(TrialState.COMPLETE,))
+        print(f"Number of trials in the study: {len(study.trials)} ({len(finished)} complete)")
+        if finished:
+            best = study.best_trial
+            print(f"Best trial: {best.number}, {self.optimize_metric} = {best.value}")
+            for key, value in best.params.items():
+                print(f"    {key}: {value}")
+        write_study_report(study, os.path.join(self.log_folder, self.algo, f"report_{study.study_name}"), self.optimize_metric)
 
     # ------------------------------------------------------------------ training
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:

@@ -122,6 +122,7 @@ def main(argv: list[str] | None = None) -> int:
     from sb3_mets.common.cli import CLIError
     from sb3_mets.envs import VEC_ENV_KINDS
     from sb3_mets.exp_manager import METSExperimentManager
+    from sb3_mets.hpo import register_with_rl_zoo3
 
     argv = list(sys.argv[1:] if argv is None else argv)
     resume = None
@@ -139,6 +140,19 @@ def main(argv: list[str] | None = None) -> int:
         vec_env = argv[i + 1] if i + 1 < len(argv) else ""
         if vec_env not in VEC_ENV_KINDS:
             print(f"error: --vec-env {vec_env!r} is invalid; allowed: {', '.join(VEC_ENV_KINDS)}.", file=sys.stderr)
+            return 2
+        del argv[i : i + 2]
+    optimize_metric = "episode_reward"
+    if "--optimize-metric" in argv:
+        from sb3_mets.hpo import OPTIMIZE_METRICS
+
+        i = argv.index("--optimize-metric")
+        optimize_metric = argv[i + 1] if i + 1 < len(argv) else ""
+        if optimize_metric not in OPTIMIZE_METRICS:
+            print(
+                f"error: --optimize-metric {optimize_metric!r} is invalid; allowed: {', '.join(OPTIMIZE_METRICS)}.",
+                file=sys.stderr,
+            )
             return 2
         del argv[i : i + 2]
     final_eval = 0
@@ -170,7 +184,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
     # the Zoo's parser and flow, with our algorithms and experiment manager
     ZOO_ALGOS.update(ALGOS)
+    register_with_rl_zoo3()  # the search spaces, for -optimize and --trial-id
     zoo_train.ExperimentManager = METSExperimentManager
+    METSExperimentManager.optimize_metric = optimize_metric
     METSExperimentManager.vec_env_kind = vec_env
     METSExperimentManager.resume_run = resume
     METSExperimentManager.last = None

@@ -187,13 +187,20 @@ def test_joint_replay_regroups_each_copys_uavs():
     b = np.tile(np.arange(3), 7)
     s = buf._get_samples((t, b))
     nxt = s.next_observations.numpy()
+    ended = np.array([bi == 1 and (ti + 1) % 3 == 0 for ti, bi in zip(t, b)], dtype=np.float32)
+    # QMIX values the state, which holds the time left: a time-limit end is terminal for it (docs/algorithms.md)
+    assert np.array_equal(s.dones.numpy(), ended)
     for i in range(21):
         ti, bi = int(t[i]), int(b[i])
         assert nxt[i, 0, 2] == ti + 1  # the next step's observation, of the same copy
         ends = bi == 1 and (ti + 1) % 3 == 0
         assert nxt[i, 0, 3] == (-1.0 if ends else 0.0)  # the terminal observation, not the reset one
         assert s.next_states[i].flatten()[0] == 100 * (ti + 1) + bi
-    assert s.dones.sum() == 0  # time-limit ends are not terminations
+    bootstrapped = BASELINES["qmix"](
+        env=CraftedVecEnv(), n_agents=2, buffer_size=60, learning_starts=10_000, seed=0, bootstrap_time_limit=True
+    )
+    bootstrapped.learn(6 * 7)
+    assert bootstrapped.replay_buffer._get_samples((t, b)).dones.sum() == 0  # SB3's convention: a truncation
 
 
 def test_joint_replay_keeps_terminal_observations_when_it_wraps():

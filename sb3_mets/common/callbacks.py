@@ -139,3 +139,27 @@ class METSEvalCallback(EvalCallback):
         if self.callback is not None:
             return self._on_event()
         return True
+
+
+class METSTrialEvalCallback(METSEvalCallback):
+    """For an Optuna trial: each evaluation reports the mean of ``metric`` over its team episodes to the trial,
+    and stops the training when the pruner says so (``is_pruned``)."""
+
+    def __init__(self, eval_env, trial, n_agents: int, metric: str = "episode_reward", **kwargs) -> None:
+        super().__init__(eval_env, n_agents=n_agents, **kwargs)
+        if metric not in METRIC_KEYS:
+            raise ValueError(f"metric={metric!r} is invalid; allowed: {', '.join(METRIC_KEYS)}.")
+        self.trial, self.metric = trial, metric
+        self.eval_idx, self.is_pruned, self.last_metric = 0, False, float("-inf")
+
+    def _on_step(self) -> bool:
+        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+            return True
+        super()._on_step()
+        self.last_metric = float(np.mean(self.evaluations_metrics[self.metric][-1]))
+        self.eval_idx += 1
+        self.trial.report(self.last_metric, self.eval_idx)
+        if self.trial.should_prune():
+            self.is_pruned = True
+            return False
+        return True

@@ -1,0 +1,175 @@
+"""Hyperparameter search on Optuna storage: search spaces, shared studies, pruning reports, --trial-id."""
+
+from __future__ import annotations
+
+import glob
+import os
+import shutil
+import socket
+import subprocess
+import sys
+
+import optuna
+import pytest
+
+from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
+from sb3_mets.envs import make_vec_env
+from sb3_mets.hpo import CONVERTERS, SAMPLERS
+
+SEARCH = ["-n", "900", "--n-evaluations", "2", "--eval-episodes", "1", "--sampler", "random", "--pruner", "median"]
+SEARCH += ["-params", "n_envs:2", "n_steps:50", "batch_size:300", "-f", "logs"]
+
+
+def _search(cwd, storage, study, *extra, wait=True):
+    cmd = [sys.executable, "-m", "sb3_mets.train", "--algo", "mappo", "-optimize", "--storage", storage]
+    cmd += ["--study-name", study, *SEARCH, *extra]
+    proc = subprocess.Popen(cmd, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if not wait:
+        return proc
+    out, err = proc.communicate(timeout=900)
+    assert proc.returncode == 0, err[-3000:]
+    return out
+
+
+def _check_shared_study(study, n):
+    trials = study.get_trials()
+    states = {t.state for t in trials}
+    assert states <= {optuna.trial.TrialState.COMPLETE, optuna.trial.TrialState.PRUNED}  # none lost (failed, hanging)
+    assert sorted(t.number for t in trials) == list(range(len(trials)))  # none run twice
+    assert n <= len(trials) <= n + 1  # MaxTrialsCallback counts running trials; two workers may overlap by one
+    for t in trials:
+        if t.state is optuna.trial.TrialState.COMPLETE:
+            assert len(t.intermediate_values) >= 2  # every evaluation reported to the pruner (a rollout may overrun -n)
+
+
+@pytest.mark.parametrize("algo", sorted(ALGOS))
+def test_every_search_space_builds_its_algorithm(algo):
+    study = optuna.create_study(sampler=optuna.samplers.RandomSampler(seed=0))
+    for _ in range(3):
+        trial = study.ask()
+        hp = SAMPLERS[algo](trial, 9, 2, {})
+        assert hp == CONVERTERS[algo](trial.params)
+        venv = make_vec_env(2, seed=0, max_steps=10, agent_id=True, **ALGO_ENV_KWARGS[algo])
+        policy = "MAPPOPolicy" if "mappo" in algo else ALGOS[algo].policy_aliases and next(iter(ALGOS[algo].policy_aliases))
+        model = ALGOS[algo](policy, venv, seed=0, **hp)
+        assert model.learning_rate == hp["learning_rate"]
+
+
+def test_two_workers_share_one_journal_study(tmp_path):
+    storage = str(tmp_path / "study.log")
+    workers = [
+        _search(tmp_path, storage, "shared", "--n-trials", "4", "--max-total-trials", "4", wait=False) for _ in range(2)
+    ]
+    for w in workers:
+        _, err = w.communicate(timeout=900)
+        assert w.returncode == 0, err[-3000:]
+    backend = optuna.storages.journal.JournalFileBackend(storage)
+    study = optuna.load_study(study_name="shared", storage=optuna.storages.JournalStorage(backend))
+    _check_shared_study(study, 4)
+    assert os.path.isfile(tmp_path / "logs" / "mappo" / "report_shared.csv")
+    assert glob.glob(str(tmp_path / "logs" / "mappo" / "report_shared_history.png"))
+    # --trial-id retrains a chosen trial with its hyperparameters
+    best = study.best_trial
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "sb3_mets.train",
+            "--algo",
+            "mappo",
+            "--storage",
+            storage,
+            "--study-name",
+            "shared",
+            "--trial-id",
+            str(best.number),
+            "-n",
+            "300",
+            "-params",
+            "n_envs:2",
+            "-f",
+            "again",
+        ],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    config = (tmp_path / "again" / "mappo" / "METS-v0_1" / "METS-v0" / "config.yml").read_text()
+    assert f"- {best.params['n_epochs']}\n" in config.split("n_epochs")[1][:40]
+
+
+def _postgres_binaries():
+    for folder in [os.path.dirname(shutil.which("initdb") or ""), *sorted(glob.glob("/usr/lib/postgresql/*/bin"))]:
+        if folder and os.path.isfile(os.path.join(folder, "initdb")) and os.path.isfile(os.path.join(folder, "pg_ctl")):
+            return folder
+    return None
+
+
+@pytest.fixture
+def postgres(tmp_path):
+    """A throwaway PostgreSQL server on loopback (skipped, saying why, where none can be started)."""
+    pytest.importorskip("psycopg2", reason="psycopg2 is not installed (the tests extra installs psycopg2-binary)")
+    bin_dir = _postgres_binaries()
+    if bin_dir is None:
+        pytest.skip("no PostgreSQL server binaries (initdb, pg_ctl) on PATH or in /usr/lib/postgresql/*/bin")
+    import tempfile
+
+    base = tempfile.mkdtemp(prefix="sb3_mets_pg_")  # outside pytest's private tmp tree: the server's user reads it
+    os.chmod(base, 0o755)
+    data = os.path.join(base, "pgdata")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    user = []
+    if hasattr(os, "geteuid") and os.geteuid() == 0:  # PostgreSQL refuses to run as root
+        if shutil.which("runuser") is None:
+            pytest.skip("running as root without runuser: cannot start PostgreSQL as another user")
+        subprocess.run(["useradd", "-M", "pgtest"], capture_output=True)
+        os.chown(base, *_ids("pgtest"))
+        user = ["runuser", "-u", "pgtest", "--"]
+    init = subprocess.run(
+        [*user, f"{bin_dir}/initdb", "-D", str(data), "-U", "optuna", "--auth=trust"], capture_output=True, text=True
+    )
+    if init.returncode != 0:
+        pytest.skip(f"initdb failed: {init.stderr[-300:]}")
+    opts = f"-p {port} -k {base} -c listen_addresses=127.0.0.1"
+    start = subprocess.run(
+        [*user, f"{bin_dir}/pg_ctl", "-D", data, "-o", opts, "-w", "-l", os.path.join(base, "pg.log"), "start"],
+        capture_output=True,
+        text=True,
+    )
+    if start.returncode != 0:
+        pytest.skip(f"pg_ctl start failed: {start.stderr[-300:]}")
+    try:
+        yield f"postgresql+psycopg2://optuna@127.0.0.1:{port}/postgres"  # SQLAlchemy 2.1 defaults to psycopg 3
+    finally:
+        subprocess.run([*user, f"{bin_dir}/pg_ctl", "-D", data, "-m", "fast", "stop"], capture_output=True)
+        shutil.rmtree(base, ignore_errors=True)
+
+
+def _ids(name):
+    import pwd
+
+    entry = pwd.getpwnam(name)
+    return entry.pw_uid, entry.pw_gid
+
+
+def test_two_workers_share_one_postgresql_study(postgres, tmp_path):
+    workers = [_search(tmp_path, postgres, "pg", "--n-trials", "3", "--max-total-trials", "3", wait=False) for _ in range(2)]
+    for w in workers:
+        _, err = w.communicate(timeout=900)
+        assert w.returncode == 0, err[-3000:]
+    _check_shared_study(optuna.load_study(study_name="pg", storage=postgres), 3)
+
+
+def test_bad_optimize_metric(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_mets.train", "--algo", "mappo", "-optimize", "--optimize-metric", "speed"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and "--optimize-metric 'speed' is invalid" in proc.stderr
