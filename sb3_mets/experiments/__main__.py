@@ -9,7 +9,9 @@ first seed's models over ``--episodes`` episodes (Table 2, Table 6) and on the g
 (Tables 3, 4), every seed's model for the tables over seeds, and writes ``OUT/tables/*.md|csv``,
 ``OUT/figures/*.png`` and ``OUT/report.md``. Run it again to resume: finished trainings and evaluations are
 reused. ``--workers`` trainings run at once (one torch thread each). ``-params`` goes to every training
-(e.g. ``n_envs:2`` for a quick try).
+(e.g. ``n_envs:2`` for a quick try). ``--ray-address auto|HOST:PORT|local`` runs every training and
+evaluation as a Ray task instead (``--ray-cpus``/``--ray-gpus`` each; failed tasks retried ``--retries``
+times; the output folder must be shared by the cluster's machines): docs/scaling.md.
 """
 
 from __future__ import annotations
@@ -36,6 +38,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--eval-freq", type=int, default=None, help="agent-steps between evaluations in training")
     p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation in training")
     p.add_argument("--latency-calls", type=int, default=300, help="decisions timed per case (Fig. 11)")
+    p.add_argument("--ray-address", default=None, help="run every training and evaluation as a Ray task: auto|HOST:PORT|local")
+    p.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs per Ray task")
+    p.add_argument("--ray-gpus", type=float, default=0.0, help="GPUs per Ray task")
+    p.add_argument("--retries", type=int, default=2, help="retries of a failed Ray task")
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     args = parser.parse_args(argv)
     try:
@@ -52,9 +58,18 @@ def main(argv: list[str] | None = None) -> int:
             eval_episodes=args.eval_episodes,
             params=args.hyperparams,
             latency_calls=args.latency_calls,
+            ray_address=args.ray_address,
+            ray_cpus=args.ray_cpus,
+            ray_gpus=args.ray_gpus,
+            retries=args.retries,
         )
     except CLIError as err:
         print(f"error: {err}", file=sys.stderr)
+        return 2
+    except ImportError as err:
+        print(
+            f"error: {err.name} is missing; --ray-address needs the ray extra: pip install 'sb3_mets[ray]'.", file=sys.stderr
+        )
         return 2
     return 1 if result["failures"] else 0
 

@@ -14,7 +14,7 @@ from typing import Any
 
 from sb3_mets.common.io import write_json
 
-__all__ = ["TrainJob", "EvalJob", "run_local"]
+__all__ = ["TrainJob", "EvalJob", "run_local", "run_ray", "run_jobs"]
 
 ENV_ID = "METS-v0"
 
@@ -104,6 +104,10 @@ class EvalJob:
     tag: str = field(default="")
 
     @property
+    def name(self) -> str:
+        return f"evaluation of {self.algo}" + ("" if self.seed is None else f" seed {self.seed}") + f" {dict(self.scenario)}"
+
+    @property
     def prefix(self) -> str:
         who = self.algo if self.seed is None else f"{self.algo}_seed{self.seed}"
         what = "".join(f"_{k}{v}" for k, v in self.scenario) or "_default"
@@ -160,3 +164,56 @@ def run_local(jobs: Iterable, workers: int, report: Callable[[str], None] = prin
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
         results = list(pool.map(one, jobs))
     return results, failures
+
+
+def run_ray(
+    jobs: Iterable,
+    address: str,
+    report: Callable[[str], None] = print,
+    cpus: float = 1.0,
+    gpus: float = 0.0,
+    retries: int = 2,
+) -> tuple[list, list[str]]:
+    """Run ``job.run()`` for every job as a Ray task needing ``cpus`` CPUs (and ``gpus`` GPUs) on the cluster at
+    ``address`` ("auto", "HOST:PORT", or "local" for a Ray started here). A task whose worker dies, or whose
+    training fails (a killed subprocess, an error), is retried up to ``retries`` times; what still fails is
+    reported, and the others go on. Every job writes into the output folder, which the cluster's machines
+    must share (docs/scaling.md); a job already done there (a resumed grid) returns at once."""
+    import ray
+
+    jobs = list(jobs)
+    if not ray.is_initialized():
+        ray.init(
+            address=None if address == "local" else address,
+            include_dashboard=False,
+            log_to_driver=False,
+            ignore_reinit_error=True,
+            runtime_env={"env_vars": {"OMP_NUM_THREADS": str(max(int(cpus), 1))}},
+        )
+    task = ray.remote(num_cpus=cpus, num_gpus=gpus, max_retries=retries, retry_exceptions=True)(_run_job)
+    refs = [task.options(name=getattr(job, "name", "job")).remote(job) for job in jobs]
+    results, failures = [], []
+    for job, ref in zip(jobs, refs):
+        try:
+            out = ray.get(ref)
+            results.append(out)
+            if isinstance(job, TrainJob):
+                report(f"  {'reused' if out['reused'] else 'trained'}: {job.name} ({out['seconds']:.0f} s, on Ray)")
+        except Exception as err:  # noqa: BLE001 - a failed job is reported, the others go on
+            results.append(None)
+            failures.append(f"{getattr(job, 'name', job)}: {err}")
+            report(f"  FAILED (after {retries} retries): {failures[-1]}")
+    return results, failures
+
+
+def _run_job(job):
+    return job.run()
+
+
+def run_jobs(
+    jobs: Iterable, workers: int = 1, ray_address: str | None = None, report: Callable[[str], None] = print, **ray_kw
+):
+    """Run jobs locally (``workers`` at once) or, with ``ray_address``, as Ray tasks."""
+    if ray_address:
+        return run_ray(jobs, ray_address, report, **ray_kw)
+    return run_local(jobs, workers, report)

@@ -18,7 +18,7 @@ from typing import Any
 from sb3_mets.common.cli import CLIError
 from sb3_mets.common.io import write_json, write_text
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
-from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_local
+from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
 from sb3_mets.experiments.tables import LABELS, TABLE2_METRICS, TABLE4_METRICS, Table, episode_cells, seed_cells
 
 __all__ = ["PAPER_ALGOS", "ABLATION_ALGOS", "DEFAULT_ALGOS", "run_paper"]
@@ -47,8 +47,14 @@ def run_paper(
     params: list[str] | None = None,
     latency_calls: int = 300,
     report: Callable[[str], None] = print,
+    ray_address: str | None = None,
+    ray_cpus: float = 1.0,
+    ray_gpus: float = 0.0,
+    retries: int = 2,
 ) -> dict[str, Any]:
-    """Run (or resume) the protocol into ``out``; returns {"tables", "figures", "failures"}."""
+    """Run (or resume) the protocol into ``out``; returns {"tables", "figures", "failures"}. With
+    ``ray_address`` every training and evaluation is a Ray task (``ray_cpus``/``ray_gpus`` each, retried
+    ``retries`` times)."""
     from sb3_mets.algos import ALGOS, PLANNERS
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
@@ -77,30 +83,33 @@ def run_paper(
     freq = eval_freq or max(budget // 10, 1)
     jobs = [TrainJob(a, s, budget, out, freq, eval_episodes, tuple(params or ())) for s in seeds for a in algos]
     report(f"{len(jobs)} trainings of {budget} agent-steps ({len(algos)} algorithms × seeds {seeds}) into {out}/runs")
-    _, failures = run_local(jobs, workers, report)
+    ray_kw = {"cpus": ray_cpus, "gpus": ray_gpus, "retries": retries} if ray_address else {}
+    _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
     done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
-
-    def evaluation(algo: str, job: TrainJob | None, scenario: dict | None = None) -> dict | None:
-        ev = EvalJob(
-            algo,
-            None if job is None else job.model_path,
-            None if job is None else job.seed,
-            tuple(sorted((scenario or {}).items())),
-            episodes,
-            eval_seed,
-            out,
-        )
-        try:
-            return ev.run()
-        except Exception as err:  # noqa: BLE001 - one failed evaluation leaves its cells empty
-            failures.append(f"evaluation of {algo} {scenario or ''}: {err}")
-            return None
 
     def first(algo):
         return next((j for j in done[algo] if j.seed == seeds[0]), None)
 
-    report(f"evaluating: {episodes} episodes from seed {eval_seed} per model and scenario")
+    def eval_job(algo: str, job: TrainJob | None, scenario: dict | None = None) -> EvalJob:
+        model, seed = (None, None) if job is None else (job.model_path, job.seed)
+        return EvalJob(algo, model, seed, tuple(sorted((scenario or {}).items())), episodes, eval_seed, out)
+
     learned = [a for a in algos if first(a) is not None]
+    # every evaluation the tables need, run first (in parallel on Ray), then read back from their files
+    wanted = [eval_job(a, j) for a in learned for j in done[a]] + [eval_job(p, None) for p in planners]
+    for key, values in (("max_steps", MAX_STEPS), ("n_targets", N_TARGETS)):
+        wanted += [eval_job(a, first(a), {key: v}) for a in learned for v in values]
+        wanted += [eval_job(p, None, {key: v}) for p in planners for v in values]
+    report(f"evaluating: {len(wanted)} evaluations of {episodes} episodes from seed {eval_seed}")
+    _, eval_failures = run_jobs(wanted, 1, ray_address, lambda line: None, **ray_kw)
+    failures += eval_failures
+
+    def evaluation(algo: str, job: TrainJob | None, scenario: dict | None = None) -> dict | None:
+        try:
+            return eval_job(algo, job, scenario).run()  # the cached result
+        except Exception:  # noqa: BLE001 - reported above; its cells stay empty
+            return None
+
     tables: list[Table] = []
     # Table 2: the paper's algorithms (and any other trained), seed-1 model; planners as extra rows
     order = [a for a in PAPER_ALGOS if a in learned] + [a for a in learned if a not in PAPER_ALGOS]
