@@ -5,6 +5,7 @@ alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64,
 native VecEnv's resident memory at 256 copies (1 core).
 ``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
 zoo config, collection and updates together (2 cores).
+``grid``: wall time of 4 equal tiny trainings as tasks of a local Ray with 1 and with 2 workers (2 cores).
 ``soak``: 10,000 random episodes on the native VecEnv, resident memory sampled along the way (it must stay flat).
 ``latency``: decision time per UAV of a saved and loaded ETS-MAPPO actor, observation in, action out, for 3 to
 10 UAVs and growing maps (the paper's Fig. 11), one UAV deciding alone (1 core): with SB3 (``predict``) and
@@ -348,13 +349,47 @@ def run_soak_benchmarks(env_kwargs: dict, seconds: float, repeats: int, episodes
     return [row]
 
 
+def bench_grid(workers: int, tmpdir: str, jobs: int = 4, budget: int = 6000) -> float:
+    """Wall seconds of ``jobs`` equal tiny trainings (mappo, ``budget`` agent-steps) as tasks of a local Ray with
+    ``workers`` CPUs."""
+    import ray
+
+    from sb3_mets.experiments.jobs import TrainJob, run_ray
+
+    out = os.path.join(tmpdir, f"grid_{workers}")
+    grid = [TrainJob("mappo", seed, budget, out, budget, 1, ("n_envs:2", "n_steps:100")) for seed in range(jobs)]
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    t0 = time.perf_counter()
+    _, failures = run_ray(grid, "local", report=lambda line: None, local_cpus=workers)
+    seconds = time.perf_counter() - t0
+    ray.shutdown()
+    if failures:
+        raise RuntimeError("; ".join(failures))
+    return seconds
+
+
+def run_grid_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
+    import tempfile
+
+    rows = []
+    with tempfile.TemporaryDirectory() as tmpdir:
+        for workers in (1, 2):
+            wall = bench_grid(workers, tmpdir)
+            rows.append({"benchmark": "grid", "ray_workers": workers, "trainings": 4, "wall_s": wall})
+            print(f"  4 tiny trainings on {workers} local Ray worker(s): {wall:.1f} s", flush=True)
+    rows.append({"benchmark": "grid", "speedup": rows[0]["wall_s"] / rows[1]["wall_s"]})
+    print(f"  speed-up with 2 workers: {rows[-1]['speedup']:.2f}x", flush=True)
+    return rows
+
+
 BENCHMARKS = {
     "env": run_env_benchmarks,
     "train": run_train_benchmarks,
     "latency": run_latency_benchmarks,
     "soak": run_soak_benchmarks,
+    "grid": run_grid_benchmarks,
 }
-CORES = {"env": 1, "train": 2, "latency": 1, "soak": 1}
+CORES = {"env": 1, "train": 2, "latency": 1, "soak": 1, "grid": 2}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -386,7 +421,7 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     pins = {}
     for name, bench in BENCHMARKS.items():
-        if args.which in (name, "all"):
+        if args.which == name or (args.which == "all" and name != "grid"):  # grid needs ray: asked by name
             import torch
 
             cores = args.cores or CORES[name]

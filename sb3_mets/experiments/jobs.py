@@ -173,18 +173,21 @@ def run_ray(
     cpus: float = 1.0,
     gpus: float = 0.0,
     retries: int = 2,
+    local_cpus: int | None = None,
 ) -> tuple[list, list[str]]:
     """Run ``job.run()`` for every job as a Ray task needing ``cpus`` CPUs (and ``gpus`` GPUs) on the cluster at
     ``address`` ("auto", "HOST:PORT", or "local" for a Ray started here). A task whose worker dies, or whose
     training fails (a killed subprocess, an error), is retried up to ``retries`` times; what still fails is
     reported, and the others go on. Every job writes into the output folder, which the cluster's machines
-    must share (docs/scaling.md); a job already done there (a resumed grid) returns at once."""
+    must share (docs/scaling.md); a job already done there (a resumed grid) returns at once. ``local_cpus``:
+    the CPUs of a "local" Ray (default: the machine's)."""
     import ray
 
     jobs = list(jobs)
     if not ray.is_initialized():
         ray.init(
             address=None if address == "local" else address,
+            num_cpus=local_cpus if address == "local" else None,
             include_dashboard=False,
             log_to_driver=False,
             ignore_reinit_error=True,
