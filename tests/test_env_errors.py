@@ -111,3 +111,24 @@ def test_integer_valued_floats_and_numpy_ints_are_accepted():
     env.reset(seed=3)
     env.step({"uav_0": np.int64(2), "uav_1": 2.0, "uav_2": np.uint8(2)})
     assert (env.uav_cells == [1, 1]).all()
+
+
+@pytest.mark.parametrize("kind", ["native", "supersuit"])
+@pytest.mark.parametrize(
+    "actions, message",
+    [
+        (np.full(6, 9), "action 9 is invalid; allowed: integers 0..8"),
+        (np.full(6, -1), "action -1 is invalid"),
+        (np.full(6, 1.5), "actions of dtype float64 are invalid"),
+        (np.array(["a"] * 6), "actions of dtype <U1 are invalid"),
+        (np.zeros(5, dtype=int), "actions of shape (5,) are invalid"),
+    ],
+)
+def test_vec_envs_name_bad_actions(kind, actions, message):
+    from sb3_mets.envs import make_vec_env
+
+    venv = make_vec_env(2, seed=0, vec_env=kind)
+    venv.reset()
+    with pytest.raises(ValueError) as err:
+        venv.step(actions)
+    assert message in str(err.value)
