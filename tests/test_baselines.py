@@ -288,3 +288,13 @@ def test_greedy_entropy_keeps_d_safe_from_known_obstacles():
                     assert safe[acts[i, u]], (i, u, core.uav_xy[i, u], acts[i, u])
         obs, _, _, _ = venv.step(actions)
     assert checked > 100
+
+
+def test_reward_scale_is_what_the_learner_sees():
+    seen = []
+    model = BASELINES["iql"](env=_venv("iql"), seed=0, reward_scale=0.5, **SMALL)
+    original = model._train_step
+    model._train_step = lambda samples: (seen.append(samples.rewards.clone()), original(samples))[1]
+    model.learn(300)
+    stored = model.replay_buffer.rewards[: model.replay_buffer.pos]
+    assert seen and all(set((2 * r).numpy().round(5)) <= set(stored.ravel().round(5)) for r in seen)

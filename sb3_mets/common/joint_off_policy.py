@@ -58,6 +58,8 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         the task: the last state is then a true terminal state. Bootstrapping from it would ask the network for
         the value of a state it is never trained on (no transition starts there), an estimate nothing corrects;
         measured on QMIX, that let Q_tot grow without bound and the greedy policy collapse (docs/algorithms.md).
+    :param reward_scale: the learner sees rewards multiplied by this (its values are in those units; acting
+        and evaluation are unchanged)
     :param n_agents: UAVs per env copy; None: read from the METS env's config
     """
 
@@ -82,6 +84,7 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         exploration_final_eps: float = 0.05,
         max_grad_norm: float = 10.0,
         bootstrap_time_limit: bool | None = None,
+        reward_scale: float = 1.0,
         n_agents: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -119,6 +122,7 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         self.exploration_rate = exploration_initial_eps
         self.max_grad_norm = max_grad_norm
         self.bootstrap_time_limit = (not self.uses_state) if bootstrap_time_limit is None else bootstrap_time_limit
+        self.reward_scale = reward_scale
         self._bind_mets_env(n_agents)
         problems = []
         if batch_size < 1:
@@ -227,6 +231,8 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         logs: dict[str, list[float]] = {}
         for _ in range(gradient_steps):
             samples = self.replay_buffer.sample(batch_size)  # type: ignore[union-attr]
+            if self.reward_scale != 1.0:
+                samples = samples._replace(rewards=samples.rewards * self.reward_scale)
             for key, value in self._train_step(samples).items():
                 logs.setdefault(key, []).append(value)
             self._n_updates += 1
