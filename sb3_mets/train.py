@@ -44,6 +44,17 @@ def _flag_value(argv: list[str], *names: str) -> str | None:
     return None
 
 
+def _pop_flag(argv: list[str], name: str, default: str) -> str:
+    """Remove ``name VALUE`` (one of our own flags, which rl_zoo3's parser does not know) from ``argv``; its
+    value, ``default`` when absent, or "" when the value is missing."""
+    if name not in argv:
+        return default
+    i = argv.index(name)
+    value = argv[i + 1] if i + 1 < len(argv) else ""
+    del argv[i : i + 2]
+    return value
+
+
 def _resume_arguments(run: str) -> list[str]:
     """The command line that continues run folder ``run``: its args.yml, with its config.yml as -conf."""
     from sb3_mets.common.cli import CLIError
@@ -134,37 +145,22 @@ def main(argv: list[str] | None = None) -> int:
         except CLIError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
-    vec_env = "native"
-    if "--vec-env" in argv:
-        i = argv.index("--vec-env")
-        vec_env = argv[i + 1] if i + 1 < len(argv) else ""
-        if vec_env not in VEC_ENV_KINDS:
-            print(f"error: --vec-env {vec_env!r} is invalid; allowed: {', '.join(VEC_ENV_KINDS)}.", file=sys.stderr)
-            return 2
-        del argv[i : i + 2]
-    optimize_metric = "episode_reward"
-    if "--optimize-metric" in argv:
-        from sb3_mets.hpo import OPTIMIZE_METRICS
+    from sb3_mets.hpo import OPTIMIZE_METRICS
 
-        i = argv.index("--optimize-metric")
-        optimize_metric = argv[i + 1] if i + 1 < len(argv) else ""
-        if optimize_metric not in OPTIMIZE_METRICS:
-            print(
-                f"error: --optimize-metric {optimize_metric!r} is invalid; allowed: {', '.join(OPTIMIZE_METRICS)}.",
-                file=sys.stderr,
-            )
-            return 2
-        del argv[i : i + 2]
-    final_eval = 0
-    if "--final-eval" in argv:
-        i = argv.index("--final-eval")
-        try:
-            final_eval = int(argv[i + 1])
-            assert final_eval >= 0
-        except (IndexError, ValueError, AssertionError):
-            print("error: --final-eval takes a number of episodes >= 0.", file=sys.stderr)
-            return 2
-        del argv[i : i + 2]
+    vec_env = _pop_flag(argv, "--vec-env", "native")
+    optimize_metric = _pop_flag(argv, "--optimize-metric", "episode_reward")
+    final_eval = _pop_flag(argv, "--final-eval", "0")
+    problem = None
+    if vec_env not in VEC_ENV_KINDS:
+        problem = f"--vec-env {vec_env!r} is invalid; allowed: {', '.join(VEC_ENV_KINDS)}."
+    elif optimize_metric not in OPTIMIZE_METRICS:
+        problem = f"--optimize-metric {optimize_metric!r} is invalid; allowed: {', '.join(OPTIMIZE_METRICS)}."
+    elif not final_eval.isdigit():
+        problem = "--final-eval takes a number of episodes >= 0."
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
+    final_eval = int(final_eval)
     if "-h" not in argv and "--help" not in argv:
         algo = _flag_value(argv, "--algo")
         if algo is None:

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import torch as th
 from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
 
-__all__ = ["ObsActorMixin", "obs_part"]
+__all__ = ["ObsActorMixin", "SharedAgentPolicy", "obs_part"]
 
 
 def obs_part(observation):
@@ -43,3 +46,30 @@ class ObsActorMixin:
             actions = self._predict(th.as_tensor(obs[None] if obs.ndim == 1 else obs, device=self.device), deterministic)
         actions = actions.cpu().numpy()
         return (actions[0] if obs.ndim == 1 else actions), state
+
+
+class SharedAgentPolicy(ObsActorMixin, BasePolicy):
+    """What the off-policy learners' policies share: one network for every UAV (``n_agents`` per team) on its
+    flat observation, hidden sizes ``net_arch`` (SPEC §5: [64, 64]), optionally LayerNorm on the input, and
+    Adam with ``foreach`` (one fused update; torch's CPU default is a loop over the parameters)."""
+
+    def __init__(
+        self,
+        observation_space: spaces.Space,
+        action_space: spaces.Discrete,
+        n_agents: int = 3,
+        net_arch: list[int] | None = None,
+        normalize_input: bool = True,
+        optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
+        optimizer_kwargs: dict[str, Any] | None = None,
+    ) -> None:
+        optimizer_kwargs = {"foreach": True, **(optimizer_kwargs or {})}
+        super().__init__(observation_space, action_space, optimizer_class=optimizer_class, optimizer_kwargs=optimizer_kwargs)
+        self.n_agents = n_agents
+        self.net_arch = [64, 64] if net_arch is None else list(net_arch)
+        self.normalize_input = normalize_input
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(n_agents=self.n_agents, net_arch=self.net_arch, normalize_input=self.normalize_input)
+        return data

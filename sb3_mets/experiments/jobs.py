@@ -153,8 +153,7 @@ def run_local(jobs: Iterable, workers: int, report: Callable[[str], None] = prin
     def one(job):
         try:
             out = job.run()
-            if isinstance(job, TrainJob):
-                report(f"  {'reused' if out['reused'] else 'trained'}: {job.name} ({out['seconds']:.0f} s)")
+            _report_done(job, out, report)
             return out
         except Exception as err:  # noqa: BLE001 - a failed job is reported, the others go on
             failures.append(f"{getattr(job, 'name', job)}: {err}")
@@ -200,13 +199,17 @@ def run_ray(
         try:
             out = ray.get(ref)
             results.append(out)
-            if isinstance(job, TrainJob):
-                report(f"  {'reused' if out['reused'] else 'trained'}: {job.name} ({out['seconds']:.0f} s, on Ray)")
+            _report_done(job, out, report, ", on Ray")
         except Exception as err:  # noqa: BLE001 - a failed job is reported, the others go on
             results.append(None)
             failures.append(f"{getattr(job, 'name', job)}: {err}")
             report(f"  FAILED (after {retries} retries): {failures[-1]}")
     return results, failures
+
+
+def _report_done(job, out: dict, report: Callable[[str], None], where: str = "") -> None:
+    if isinstance(job, TrainJob):
+        report(f"  {'reused' if out['reused'] else 'trained'}: {job.name} ({out['seconds']:.0f} s{where})")
 
 
 def _run_job(job):

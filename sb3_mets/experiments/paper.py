@@ -56,6 +56,7 @@ def run_paper(
     ``ray_address`` every training and evaluation is a Ray task (``ray_cpus``/``ray_gpus`` each, retried
     ``retries`` times)."""
     from sb3_mets.algos import ALGOS, PLANNERS
+    from sb3_mets.common.extractors import STEEExtractor
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
     algos = list(DEFAULT_ALGOS if algos is None else algos)
@@ -152,8 +153,6 @@ def run_paper(
     abl = [a for a in ABLATION_ALGOS if a in learned]
     t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
     for a in abl:
-        from sb3_mets.common.extractors import STEEExtractor
-
         cls = ALGOS[a]
         t5.add([LABELS[a], "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.gcla else "×"], {})
     t6 = Table(

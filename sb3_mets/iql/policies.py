@@ -7,17 +7,16 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.common.utils import polyak_update
 
 from sb3_mets.common.mlp import mlp
-from sb3_mets.common.policies import ObsActorMixin, obs_part
+from sb3_mets.common.policies import SharedAgentPolicy, obs_part
 
 __all__ = ["AgentQPolicy"]
 
 
-class AgentQPolicy(ObsActorMixin, BasePolicy):
+class AgentQPolicy(SharedAgentPolicy):
     """Q(o_i, ·) over the 9 moves from a UAV's flat observation, and its target copy.
 
     :param observation_space: the VecEnv's slot observation space (flat Box, or Dict with "obs")
@@ -42,11 +41,9 @@ class AgentQPolicy(ObsActorMixin, BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
-        optimizer_kwargs = {"foreach": True, **(optimizer_kwargs or {})}  # one fused update (torch's CPU default: a loop)
-        super().__init__(observation_space, action_space, optimizer_class=optimizer_class, optimizer_kwargs=optimizer_kwargs)
-        self.n_agents = n_agents
-        self.net_arch = [64, 64] if net_arch is None else list(net_arch)
-        self.normalize_input = normalize_input
+        super().__init__(
+            observation_space, action_space, n_agents, net_arch, normalize_input, optimizer_class, optimizer_kwargs
+        )
         self.q_net = mlp(self.obs_size, self.net_arch, int(action_space.n), normalize_input)
         self._build_extra()
         self.q_net_target = copy.deepcopy(self.q_net)
@@ -99,8 +96,3 @@ class AgentQPolicy(ObsActorMixin, BasePolicy):
 
     def forward(self, observation, deterministic: bool = True) -> th.Tensor:
         return self._predict(observation, deterministic)
-
-    def _get_constructor_parameters(self) -> dict[str, Any]:
-        data = super()._get_constructor_parameters()
-        data.update(n_agents=self.n_agents, net_arch=self.net_arch, normalize_input=self.normalize_input)
-        return data

@@ -7,14 +7,13 @@ from typing import Any
 
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.common.utils import polyak_update
 from torch import nn
 from torch.nn import functional as F
 
 from sb3_mets.common.mlp import StateEncoder, mlp
-from sb3_mets.common.policies import ObsActorMixin, obs_part
+from sb3_mets.common.policies import SharedAgentPolicy, obs_part
 from sb3_mets.common.team_state import team_state
 
 __all__ = ["CentralCritic", "MADDPGPolicy", "gumbel_softmax_actions"]
@@ -43,7 +42,7 @@ class CentralCritic(nn.Module):
         return self.head(th.cat([state_features, joint_actions.flatten(-2)], dim=-1)).squeeze(-1)
 
 
-class MADDPGPolicy(ObsActorMixin, BasePolicy):
+class MADDPGPolicy(SharedAgentPolicy):
     """A shared actor π(o_i) -> logits of the 9 moves, ``n_critics`` centralized critics, and their targets.
 
     One critic set for the team (not one per UAV): the reward is the team's, so every UAV's centralized
@@ -72,14 +71,13 @@ class MADDPGPolicy(ObsActorMixin, BasePolicy):
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
     ) -> None:
-        optimizer_kwargs = {"foreach": True, **(optimizer_kwargs or {})}  # one fused update (torch's CPU default: a loop)
-        super().__init__(observation_space, action_space, optimizer_class=optimizer_class, optimizer_kwargs=optimizer_kwargs)
+        super().__init__(
+            observation_space, action_space, n_agents, net_arch, normalize_input, optimizer_class, optimizer_kwargs
+        )
         if not isinstance(observation_space, spaces.Dict) or "state" not in observation_space.spaces:
             raise ValueError("MADDPG's centralized critic reads the global state: make the env with obs_type='dict'.")
-        self.n_agents, self.n_critics, self.critic_lr_scale = n_agents, n_critics, critic_lr_scale
-        self.net_arch = [64, 64] if net_arch is None else list(net_arch)
+        self.n_critics, self.critic_lr_scale = n_critics, critic_lr_scale
         self.critic_net_arch = [64, 64] if critic_net_arch is None else list(critic_net_arch)
-        self.normalize_input = normalize_input
         n_actions = int(action_space.n)
         c, h, w = observation_space["state"].shape
         self.actor = mlp(self.obs_size, self.net_arch, n_actions, normalize_input)
@@ -125,12 +123,5 @@ class MADDPGPolicy(ObsActorMixin, BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(
-            n_agents=self.n_agents,
-            net_arch=self.net_arch,
-            critic_net_arch=self.critic_net_arch,
-            n_critics=self.n_critics,
-            critic_lr_scale=self.critic_lr_scale,
-            normalize_input=self.normalize_input,
-        )
+        data.update(critic_net_arch=self.critic_net_arch, n_critics=self.n_critics, critic_lr_scale=self.critic_lr_scale)
         return data
