@@ -147,6 +147,10 @@ class METSExperimentManager(ExperimentManager):
         # the command line updates the file's env_kwargs (the Zoo replaces them)
         self.env_kwargs = {}  # so that the Zoo does not replace them
         hyperparams, saved = super().read_hyperparameters()
+        if self.storage and self.study_name and self.trial_id == 0:  # rl_zoo3 skips trial 0 (``if trial_id:``)
+            trial = self.load_trial(self.storage, self.study_name, 0)
+            hyperparams.update({**trial, **(self.custom_hyperparams or {})})
+            saved.update({k: hyperparams[k] for k in trial})
         self._check_hyperparameter_keys(hyperparams)
         merged = {**yaml_env_kwargs, **self._cli_env_kwargs}
         needs = ALGO_ENV_KWARGS.get(self.algo, {})
