@@ -68,3 +68,48 @@ def test_batch_reset_of_some_copies_leaves_others():
     core.reset([0, 2])
     assert np.array_equal(core.belief[1], before) and core.t.tolist() == [0, 1, 0]
     assert (core.belief[0] == 0.5).all()
+
+
+class _StepDraws:
+    """A generator wrapper without ``bit_generator.advance``: the core then draws each step's values itself."""
+
+    def __init__(self, seed: int) -> None:
+        self.g = np.random.default_rng(seed)
+
+    def random(self, out):
+        return self.g.random(out=out)
+
+    def choice(self, *args, **kwargs):
+        return self.g.choice(*args, **kwargs)
+
+
+@pytest.mark.parametrize("max_steps", [50, 7, 130])
+def test_chunked_draws_equal_step_by_step_draws(max_steps):
+    # the core draws up to 64 steps of values per copy at once; resets before a chunk is used up (early,
+    # by hand) rewind the generator, so trajectories equal those of one draw per step, reset for reset
+    cfg = METSConfig(max_steps=max_steps, gcla=True)
+    B = 4
+    chunked, stepwise = METSCore(cfg, B), METSCore(cfg, B)
+    chunked.seed(7)
+    stepwise.rngs = [_StepDraws(7 + i) for i in range(B)]
+    assert chunked._chunked and not stepwise._chunked
+    rng = np.random.default_rng(1)
+    for core in (chunked, stepwise):
+        core.reset()
+    early_resets = 0
+    for _ in range(300):
+        actions = rng.integers(0, 9, (B, cfg.n_uavs))
+        results = [core.step(actions) for core in (chunked, stepwise)]
+        assert all(np.array_equal(a, b) for a, b in zip(*results))
+        for name in ARRAYS:
+            assert np.array_equal(getattr(chunked, name), getattr(stepwise, name)), name
+        early = rng.random(B) < 0.05
+        early_resets += int(early.sum())
+        ends = np.flatnonzero(results[0][1] | early)
+        if ends.size:
+            for core in (chunked, stepwise):
+                core.reset(ends)
+    assert early_resets > 10
+    chunked._rewind(np.arange(B))  # what a reset does first: then the generators stand in the same place
+    for a, b in zip(chunked.rngs, stepwise.rngs):
+        assert a.bit_generator.state == b.g.bit_generator.state

@@ -152,9 +152,11 @@ class METSCore:
         self.entropy_map = np.zeros((B, C + 1))
         # what the LSFV shows per cell (float32): H(b), or -1 for known obstacles and the sink (off the map)
         self.lsfv_values = np.full((B, C + 1), -1.0, dtype=np.float32)
-        # cells whose LSFV window holds an obstacle not yet known: only a UAV on one of them can discover one
-        self.sees_unknown = np.zeros((B, C + 1), dtype=bool)
+        self._goal_count = np.zeros(B * (C + 1), dtype=np.int32)  # scratch of _move_targets, kept at zero
         self.obstacle_cells = np.full((B, cfg.n_obstacles), C, dtype=np.int64)  # padded with the sink
+        words = max(1, (cfg.n_obstacles + 63) // 64)
+        self._view_bits = np.zeros((B, C + 1, words), dtype=np.uint64)  # see _discover_obstacles
+        self._unknown_bits = np.zeros((B, words), dtype=np.uint64)
         self.true_obstacles = np.zeros((B, C + 1), dtype=bool)
         self.known_obstacles = np.zeros((B, C + 1), dtype=bool)
         self.collide = np.zeros((B, C + 1), dtype=bool)
@@ -193,15 +195,77 @@ class METSCore:
         self.step_false = np.zeros(B, dtype=np.int64)
         self.step_collisions = np.zeros((B, U), dtype=bool)
         self.step_info_gain = np.zeros(B)
+        # per-step draws come in chunks of up to 64 steps per copy (see _next_draws)
+        self._chunk_steps = max(1, min(cfg.max_steps, 64))
+        self._chunk = np.empty((B, self._chunk_steps, self._n_draws))
+        self._chunk_pos = np.full(B, self._chunk_steps, dtype=np.intp)  # next step's row; K: none drawn
+        self._chunk_start: list[dict | None] = [None] * B  # each generator's state before its chunk
         self.rngs = [np.random.default_rng() for _ in range(B)]
         self._make_views()
+
+    @property
+    def rngs(self) -> list:
+        """The copies' generators (``np.random.Generator``; anything with ``random(out=...)`` for tests)."""
+        return self._rngs
+
+    @rngs.setter
+    def rngs(self, generators: list) -> None:
+        self._rngs = list(generators)
+        self._chunk_pos[:] = self._chunk_steps
+        self._chunk_start = [None] * self.n_copies
+        # chunked draws need a bit generator that can be advanced (PCG64, the default, can)
+        self._chunked = all(isinstance(g, np.random.Generator) and hasattr(g.bit_generator, "advance") for g in self._rngs)
+
+    def _next_draws(self) -> np.ndarray:
+        """This step's uniform draws, (n_copies, values per step).
+
+        One ``random`` call per copy and step costs about 1 µs each, a quarter of a 256-copy step, so each
+        copy draws up to 64 steps' values at once: the same stream as step-by-step calls (a double takes
+        one 64-bit output of the generator), hence the same trajectories. A reset before the chunk is used
+        up rewinds the generator to just after the values used (:meth:`_rewind`), so that the layout draws
+        come from the same place in the stream as if each step had drawn its own values.
+        """
+        if not self._chunked:  # a generator that cannot be rewound (a test's fixed draws): draw per step
+            draws = np.empty((self.n_copies, self._n_draws))
+            for i, g in enumerate(self._rngs):
+                g.random(out=draws[i])
+            return draws
+        pos, K = self._chunk_pos, self._chunk_steps
+        aligned = self.n_copies == 1 or (pos == pos[0]).all()  # copies reset together, as in the native VecEnv
+        if pos[0] >= K or not aligned:
+            for i in np.flatnonzero(pos >= K):
+                g = self._rngs[i]
+                self._chunk_start[i] = g.bit_generator.state
+                g.random(out=self._chunk[i])
+                pos[i] = 0
+        # aligned copies share a row: a view then, not a gather
+        draws = self._chunk[:, pos[0]] if aligned else self._chunk[self._rows[:, 0], pos]
+        pos += 1
+        return draws
+
+    def _rewind(self, idx: np.ndarray) -> None:
+        """Put the generators of copies ``idx`` just after the values their steps used, dropping the rest of
+        their chunks (see :meth:`_next_draws`)."""
+        if not self._chunked:
+            return
+        K, pos = self._chunk_steps, self._chunk_pos
+        for i in idx:
+            if pos[i] < K and self._chunk_start[i] is not None:
+                start = self._chunk_start[i]
+                bits = self._rngs[i].bit_generator
+                bits.state = start
+                bits.advance(int(pos[i]) * self._n_draws)
+                if "has_uint32" in start:  # advance() drops the buffered 32-bit half, which doubles never use
+                    state = bits.state
+                    state["has_uint32"], state["uinteger"] = start["has_uint32"], start["uinteger"]
+                    bits.state = state
+            pos[i] = K
 
     def _make_views(self) -> None:
         """Flat views (``*_flat``) of the per-cell arrays (see step()); rebuilt after unpickling, which would
         split them from their arrays."""
         self._belief_flat = self.belief.reshape(-1)
         self._lsfv_flat = self.lsfv_values.reshape(-1)
-        self._sees_flat = self.sees_unknown.reshape(-1)
         self._above_flat = self.above.reshape(-1)
         self._target_at_flat = self.target_at.reshape(-1)
         self._entropy_flat = self.entropy_map.reshape(-1)
@@ -210,6 +274,8 @@ class METSCore:
         self._scanned_flat = self.scanned.reshape(-1)
         self._scanned_now_flat = self.scanned_now.reshape(-1)
         self._report_flat = self.report_prob.reshape(-1)
+        self._true_obstacles_flat = self.true_obstacles.reshape(-1)
+        self._view_bits_flat = self._view_bits.reshape(-1, self._view_bits.shape[-1])
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if not k.endswith("_flat")}  # views: rebuilt on load
@@ -233,6 +299,7 @@ class METSCore:
         cfg, C = self.config, self.n_cells
         idx = np.arange(self.n_copies) if indices is None else np.atleast_1d(np.asarray(indices, dtype=np.intp))
         n_obs, T = cfg.n_obstacles, cfg.n_targets
+        self._rewind(idx)
         layout = np.stack([self.rngs[i].choice(self._placeable, size=n_obs + T, replace=False) for i in idx])
         self._set_obstacles(idx, layout[:, :n_obs])
         tgt_cells = layout[:, n_obs:]
@@ -319,10 +386,8 @@ class METSCore:
     def step(self, actions) -> tuple[np.ndarray, np.ndarray]:
         """Advance every copy one step. Returns (reward (n_copies,), done (n_copies,)); done = truncated."""
         a = self.check_actions(actions)
-        cfg, B, C = self.config, self.n_copies, self.n_cells
-        draws = np.empty((B, self._n_draws))
-        for i, g in enumerate(self.rngs):
-            g.random(out=draws[i])
+        cfg, C = self.config, self.n_cells
+        draws = self._next_draws()
         self.t += 1
         # Per-cell arrays are addressed through flat views (copy i's cell c is i * (C + 1) + c): 1-D fancy
         # indexing costs much less than 2-D, and this runs every step.
@@ -359,10 +424,8 @@ class METSCore:
                 num = lr[:, u] * bb
                 post = num / (num + (1.0 - bb))
                 bflat[idx] = np.minimum(np.maximum(post, lo, out=post), hi, out=post)
-        # obstacles within a UAV's LSFV window become known to all (only UAVs that see one do any work)
-        sees = self._sees_flat[cell + off[:, 0]]
-        if sees.any():
-            self._discover_obstacles(sees)
+        # obstacles within a UAV's LSFV window become known to all
+        self._discover_obstacles()
         flat = cells.reshape(-1)
         h = entropy(bflat[flat])
         self._entropy_flat[flat] = h
@@ -448,6 +511,18 @@ class METSCore:
             self.obstacle_cells = grown
         self.obstacle_cells[idx] = C
         self.obstacle_cells[idx[:, None], np.arange(cells.shape[1])[None, :]] = cells
+        K = self.obstacle_cells.shape[1]
+        words = max(1, (K + 63) // 64)
+        if self._view_bits.shape[-1] != words:  # place() laid more obstacles than the masks hold
+            self._view_bits = np.zeros((self.n_copies, C + 1, words), dtype=np.uint64)
+            self._unknown_bits = np.zeros((self.n_copies, words), dtype=np.uint64)
+            self._make_views()
+        self._view_bits[idx] = 0
+        rows = (idx * (C + 1))[:, None]
+        for k in range(K):  # obstacle k's bit in every cell of its window (the padding's: the sink only)
+            word = self._view_bits_flat[:, k // 64]  # 1-D views: far cheaper to index than the 3-D array
+            word[(self._win_table_ext[self.obstacle_cells[idx, k]] + rows).ravel()] |= np.uint64(1 << (k % 64))
+        self._view_bits[idx, C] = 0
 
     def _false_alarms(self, flat: np.ndarray, ascended: bool) -> np.ndarray:
         """Per copy: cells without a target, scanned this step, with b > ε now and b <= ε at the step's start.
@@ -466,39 +541,36 @@ class METSCore:
         self._above_flat[flat] = now_above  # a cell listed twice has one belief: the same value twice
         if not risen.size:
             return self._zeros_int
-        risen = np.unique(risen)
         risen = risen[(self._target_at_flat[risen] < 0) & (risen % (C + 1) != C)]
+        if risen.size > 1:  # distinct cells (np.unique costs several times this on a few values)
+            risen.sort()
+            risen = risen[np.concatenate(([True], risen[1:] != risen[:-1]))]
         return np.bincount(risen // (C + 1), minlength=self.n_copies)
 
     def _update_obstacle_views(self, idx: np.ndarray) -> None:
-        """The LSFV values of copies ``idx`` (H(b), or -1 for known obstacles and the sink), and where an
-        unknown obstacle can be seen from (obstacle and window are symmetric: a cell sees an obstacle iff
-        the obstacle's window holds the cell)."""
+        """The LSFV values of copies ``idx``: H(b), or -1 for known obstacles and the sink."""
         self.lsfv_values[idx] = np.where(self.known_obstacles[idx], -1.0, self.entropy_map[idx])
-        self._refresh_sees_unknown(idx)
+        unknown = ~self.known_obstacles[idx[:, None], self.obstacle_cells[idx]]  # (n, K); the padding is known
+        self._unknown_bits[idx] = _pack_bits(unknown, self._unknown_bits.shape[1])
 
-    def _refresh_sees_unknown(self, idx: np.ndarray) -> None:
-        C = self.n_cells
-        cells = self.obstacle_cells[idx]
-        unknown = ~self.known_obstacles[idx[:, None], cells]  # the sink padding is "known"
-        self.sees_unknown[idx] = False
-        rows = np.broadcast_to(idx[:, None], cells.shape)[unknown]
-        self.sees_unknown[rows[:, None], self._win_table_ext[cells[unknown]]] = True
-        self.sees_unknown[idx, C] = False
+    def _discover_obstacles(self) -> None:
+        """Obstacles within the LSFV window of a UAV become known to all (SPEC §2 phase 3).
 
-    def _discover_obstacles(self, sees: np.ndarray) -> None:
-        """Obstacles within the LSFV window of a UAV standing where ``sees`` (n_copies, n_uavs) says one can
-        be seen become known to all (SPEC §2 phase 3)."""
-        b, u = np.nonzero(sees)
-        cells = self.obstacle_cells[b]  # (k, K)
-        d = np.abs(self._cell_xy_ext[cells] - self.uav_xy[b, u][:, None, :]).max(axis=-1)
-        new = (d <= self.config.obstacle_radius) & ~self.known_obstacles[b[:, None], cells]
-        if not new.any():
+        Each cell holds a bit mask of the obstacles whose window holds it (:attr:`_view_bits`, one 64-bit word
+        per 64 obstacles, made at reset), each copy a mask of its obstacles not yet known: a UAV finds
+        ``mask(its cell) & unknown``. A few operations on (copies, UAVs) words, whatever the batch.
+        """
+        hits = _or_over_uavs(self._view_bits_flat[self.uav_cell + self._row_offset[:, 0]]) & self._unknown_bits
+        if not hits.any():
             return
-        rows = np.broadcast_to(b[:, None], cells.shape)[new]
-        self.known_obstacles[rows, cells[new]] = True
-        self.lsfv_values[rows, cells[new]] = -1.0
-        self._refresh_sees_unknown(np.unique(rows))
+        rows = np.flatnonzero(hits.any(axis=1))
+        bits = np.unpackbits(hits[rows].astype("<u8").view(np.uint8), axis=1, bitorder="little")
+        r, k = np.nonzero(bits[:, : self.obstacle_cells.shape[1]])
+        self._unknown_bits[rows] &= ~hits[rows]
+        rows = rows[r]
+        cells = self.obstacle_cells[rows, k]
+        self.known_obstacles[rows, cells] = True
+        self.lsfv_values[rows, cells] = -1.0
 
     def _update_report_prob(self, idx=None) -> None:
         """P(report "target") per cell: p over a stationary target, escape_detect_prob over an escaping one
@@ -520,12 +592,13 @@ class METSCore:
         alerted = near_uav[self.target_cell + self._row_offset[:, 0]]
         start = alerted & (self.target_state == STATIONARY) & (self.attempts_left > 0)
         if start.any():
-            self.target_state[start] = ESCAPING
-            self.escape_left[start] = cfg.escape_cells
-            self.attempts_left[start] -= 1
-            self.escape_moving[start] = draws[:, :T][start] < cfg.escape_move_prob
-            direction = np.minimum((draws[:, T:] * 8).astype(np.intp), 7)
-            self.escape_dir[start] = ESCAPE_DELTAS[direction[start]]
+            sb, sj = np.nonzero(start)  # indices once: each boolean-mask assignment would search again
+            self.target_state[sb, sj] = ESCAPING
+            self.escape_left[sb, sj] = cfg.escape_cells
+            self.attempts_left[sb, sj] -= 1
+            self.escape_moving[sb, sj] = draws[sb, sj] < cfg.escape_move_prob
+            direction = np.minimum((draws[sb, T + sj] * 8).astype(np.intp), 7)
+            self.escape_dir[sb, sj] = ESCAPE_DELTAS[direction]
         esc = self.target_state == ESCAPING
         if not esc.any():
             return
@@ -533,11 +606,12 @@ class METSCore:
         movers = esc & self.escape_moving & (self.escape_left > 0)
         if movers.any():
             self._move_targets(movers)
-        self.escape_left[esc] = np.maximum(self.escape_left[esc] - 1, 0)
+        self.escape_left -= esc & (self.escape_left > 0)
         self.target_state[esc & (self.escape_left == 0)] = STATIONARY
         # the report probabilities follow the targets (old cells first: a target may move into one)
-        self.report_prob[self._rows, old_cells] = 1.0 - cfg.sensor_p
-        self.report_prob[self._rows, self.target_cell] = np.where(
+        rows = self._row_offset[:, 0]
+        self._report_flat[old_cells + rows] = 1.0 - cfg.sensor_p
+        self._report_flat[self.target_cell + rows] = np.where(
             self.target_state == ESCAPING, cfg.escape_detect_prob, cfg.sensor_p
         )
 
@@ -547,35 +621,44 @@ class METSCore:
 
         The order matters only where movers interact (one moving into a cell another leaves or enters).
         Those few are moved one at a time; every other mover is moved in one batched step, which gives
-        the same result since no other target enters its old or new cell this step.
+        the same result since no other target enters its old or new cell this step. The work is on the
+        movers' (copy, target) pairs only: a few per hundred targets.
         """
-        C = self.n_cells
-        rows = self._rows
-        new = self.target_xy + self.escape_dir  # (B, T, 2)
-        inside = (new[..., 0] >= 0) & (new[..., 0] < self.nx) & (new[..., 1] >= 0) & (new[..., 1] < self.ny)
-        ncell = np.where(inside, new[..., 0] * self.ny + new[..., 1], C)
-        occupant = self.target_at[rows, ncell]  # the target now standing there (-1: none; the sink has none)
-        occupant_moves = (occupant >= 0) & np.take_along_axis(movers, np.maximum(occupant, 0), axis=1)
+        stride = self.n_cells + 1
+        mb, mj = np.nonzero(movers)
+        new = self.target_xy[mb, mj] + self.escape_dir[mb, mj]  # (k, 2)
+        nx_, ny_ = new[:, 0], new[:, 1]
+        inside = (nx_ >= 0) & (nx_ < self.nx) & (ny_ >= 0) & (ny_ < self.ny)
+        goal = mb * stride + np.where(inside, nx_ * self.ny + ny_, self.n_cells)  # flat cell (the sink: off the map)
+        occupant = self._target_at_flat[goal]  # the target now standing there (-1: none; the sink has none)
+        occupied = occupant >= 0
+        occupant_moves = occupied & movers[mb, np.maximum(occupant, 0)]
         # blocked whatever the order: off the map, an obstacle, or a target that does not move this step
-        blocked = movers & (~inside | self.true_obstacles[rows, ncell] | ((occupant >= 0) & ~occupant_moves))
-        free = movers & ~blocked
-        others = ~np.eye(self.n_targets, dtype=bool)[None]
-        pair = free[:, :, None] & free[:, None, :] & others  # (B, j, k): two free movers
-        same_new = ((ncell[:, :, None] == ncell[:, None, :]) & pair).any(axis=2)
-        targeted = ((self.target_cell[:, :, None] == ncell[:, None, :]) & pair).any(axis=2)  # j's cell is k's goal
-        ordered = free & (occupant_moves | same_new | targeted)
-        simple = free & ~ordered
-        self.escape_left[blocked] = 0  # a blocked move ends the escape early
+        blocked = ~inside | self._true_obstacles_flat[goal] | (occupied & ~occupant_moves)
+        self.escape_left[mb[blocked], mj[blocked]] = 0  # a blocked move ends the escape early
+        free = ~blocked
+        # a free mover interacts when another free mover has the same goal, or has its cell as goal (counted
+        # per flat cell: a pairwise comparison costs more)
+        fgoal = goal[free]
+        count = self._goal_count
+        np.add.at(count, fgoal, 1)
+        own = mb[free] * stride + self.target_cell[mb[free], mj[free]]
+        interacts = (count[fgoal] > 1) | (count[own] > 0) | occupant_moves[free]
+        count[fgoal] = 0
+        fb, fj, fnew = mb[free], mj[free], new[free]
+        simple = ~interacts
         if simple.any():
-            b, j = np.nonzero(simple)
-            self._apply_moves(b, j, new[b, j], ncell[b, j])
-        for j in np.flatnonzero(ordered.any(axis=0)):  # the interacting few, in target order
-            b = np.flatnonzero(ordered[:, j])
-            stop = self.target_at[b, ncell[b, j]] >= 0
-            self.escape_left[b[stop], j] = 0
-            go = b[~stop]
-            if go.size:
-                self._apply_moves(go, np.full(go.size, j), new[go, j], ncell[go, j])
+            self._apply_moves(fb[simple], fj[simple], fnew[simple], fgoal[simple] - fb[simple] * stride)
+        if interacts.any():  # the interacting few, in target order
+            ib, ij, inew, igoal = fb[interacts], fj[interacts], fnew[interacts], fgoal[interacts]
+            for j in np.unique(ij):
+                sel = ij == j
+                b, cells = ib[sel], igoal[sel] - ib[sel] * stride
+                stop = self.target_at[b, cells] >= 0
+                self.escape_left[b[stop], j] = 0
+                go = ~stop
+                if go.any():
+                    self._apply_moves(b[go], np.full(int(go.sum()), j), inew[sel][go], cells[go])
 
     def _apply_moves(self, b: np.ndarray, j: np.ndarray, xy: np.ndarray, cells: np.ndarray) -> None:
         self.target_at[b, self.target_cell[b, j]] = -1
@@ -595,9 +678,10 @@ class METSCore:
         B, U, C = self.n_copies, self.n_uavs, self.n_cells
         W = self.window_size
         out = np.empty((B, U, self.config.obs_size), dtype=np.float32)
-        out[:, :, :C] = self.belief[:, None, :C]
-        win = self._win_table[self.uav_cell] + self._row_offset  # (B, U, W) flat cells of each LSFV
-        out[:, :, C : C + W] = self._lsfv_flat[win]
+        out[:, :, :C] = self.belief[:, :C].astype(np.float32)[:, None]  # converted once, then copied per UAV
+        win = self._win_table[self.uav_cell]  # (B, U, W) cells of each LSFV, made flat indices in place
+        win += self._row_offset
+        np.take(self._lsfv_flat, win, out=out[:, :, C : C + W])
         pos = C + W
         if self.config.gcla:
             out[:, :, pos : pos + 9] = (self.entropy_map[:, :C] @ self._zones)[:, None, :]
@@ -656,23 +740,53 @@ class METSCore:
     # ------------------------------------------------------------------ metrics and views
     def metrics(self, i: int) -> dict[str, float]:
         """The episode metrics of SPEC §4 for copy ``i`` so far."""
-        first = int(self.ep_first[i])
-        return {
-            "episode_reward": float(self.ep_reward[i]),
-            "coverage_rate": float(self.scanned[i, : self.n_cells].mean()),
-            "collisions": int(self.ep_collisions[i]),
-            "first_searches": first,
-            "searches_again": int(self.ep_again[i]),
-            "repeat_ratio": float(self.ep_again[i] / first) if first else 0.0,
-            "false_alarms": int(self.ep_false[i]),
-            "length": int(self.t[i]),
-        }
+        return self.metrics_of(np.array([i]))[0]
+
+    def metrics_of(self, idx: np.ndarray) -> list[dict[str, float]]:
+        """:meth:`metrics` of copies ``idx``, computed together (the native VecEnv ends many episodes at once)."""
+        coverage = self.scanned[idx, : self.n_cells].mean(axis=1).tolist()
+        columns = [
+            a[idx].tolist() for a in (self.ep_reward, self.ep_collisions, self.ep_first, self.ep_again, self.ep_false, self.t)
+        ]
+        out = []
+        for cov, reward, coll, first, again, false, length in zip(coverage, *columns):
+            out.append(
+                {
+                    "episode_reward": float(reward),
+                    "coverage_rate": cov,
+                    "collisions": coll,
+                    "first_searches": first,
+                    "searches_again": again,
+                    "repeat_ratio": again / first if first else 0.0,
+                    "false_alarms": false,
+                    "length": length,
+                }
+            )
+        return out
 
     def grid(self, arr: np.ndarray) -> np.ndarray:
         """A read-only (n_copies, N_x, N_y) view of a per-cell array (without the sink)."""
         view = arr[:, : self.n_cells].reshape(self.n_copies, self.nx, self.ny)
         view.flags.writeable = False
         return view
+
+
+def _or_over_uavs(m: np.ndarray) -> np.ndarray:
+    """The OR over axis 1 (UAVs) of a (copies, UAVs, ...) bool or integer array, as a few ``|=`` (NumPy's
+    reductions over a short axis cost far more)."""
+    if m.shape[1] == 1:
+        return m[:, 0].copy()
+    out = m[:, 0] | m[:, 1]
+    for u in range(2, m.shape[1]):
+        out |= m[:, u]
+    return out
+
+
+def _pack_bits(mask: np.ndarray, words: int) -> np.ndarray:
+    """(n, K) bool -> (n, words) uint64: bit k of word k // 64 set where ``mask[:, k]``."""
+    padded = np.zeros((mask.shape[0], words * 64), dtype=bool)
+    padded[:, : mask.shape[1]] = mask
+    return np.packbits(padded, axis=1, bitorder="little").view("<u8").astype(np.uint64)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:

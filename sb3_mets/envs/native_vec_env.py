@@ -100,8 +100,7 @@ class METSVecEnv(VecEnv):
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         ended = np.flatnonzero(done)
         if ended.size:
-            for i in ended:
-                metrics = self.core.metrics(i)
+            for i, metrics in zip(ended, self.core.metrics_of(ended)):
                 for s in range(i * U, (i + 1) * U):
                     infos[s] = {**metrics, "terminal_observation": _row(obs, s), "TimeLimit.truncated": True}
             self.core.reset(ended)

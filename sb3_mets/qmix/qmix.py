@@ -23,13 +23,31 @@ __all__ = ["QMIX"]
 
 
 class QMIX(JointOffPolicyAlgorithm):
-    """QMIX (``qmix``). Parameters: :class:`JointOffPolicyAlgorithm`'s, and ``double_q``."""
+    """QMIX (``qmix``). Parameters: :class:`JointOffPolicyAlgorithm`'s, and
+
+    :param double_q: the online networks pick the next actions, the target networks value them
+    :param td_loss: ``"mse"`` (pymarl's) or ``"huber"`` (SB3 DQN's smooth L1, delta ``huber_delta``)
+    :param huber_delta: the Huber loss's delta, in reward units after ``reward_scale``
+    """
 
     policy_aliases: ClassVar[dict[str, type]] = {"QMIXPolicy": QMIXPolicy, "MultiInputPolicy": QMIXPolicy}
     uses_state: ClassVar[bool] = True
 
-    def __init__(self, policy="QMIXPolicy", env=None, *args, double_q: bool = True, **kwargs) -> None:
-        self.double_q = double_q
+    def __init__(
+        self,
+        policy="QMIXPolicy",
+        env=None,
+        *args,
+        double_q: bool = True,
+        td_loss: str = "mse",
+        huber_delta: float = 1.0,
+        **kwargs,
+    ) -> None:
+        if td_loss not in ("mse", "huber"):
+            raise ValueError(f"QMIX: td_loss={td_loss!r} is not supported; allowed: 'mse', 'huber'.")
+        if huber_delta <= 0:
+            raise ValueError(f"QMIX: huber_delta={huber_delta} must be > 0.")
+        self.double_q, self.td_loss, self.huber_delta = double_q, td_loss, huber_delta
         super().__init__(policy, env, *args, **kwargs)
 
     def _train_step(self, samples: JointSamples) -> dict[str, float]:
@@ -41,6 +59,9 @@ class QMIX(JointOffPolicyAlgorithm):
             targets = samples.rewards + self.gamma * (1.0 - samples.dones) * next_tot
         chosen = policy.q_values(samples.observations).gather(-1, samples.actions.unsqueeze(-1)).squeeze(-1)
         q_tot = policy.q_tot(chosen, samples.states)
-        loss = F.mse_loss(q_tot, targets)
+        if self.td_loss == "huber":
+            loss = F.huber_loss(q_tot, targets, delta=self.huber_delta)
+        else:
+            loss = F.mse_loss(q_tot, targets)
         self._clip_and_step(policy.optimizer, loss, policy.trainable_parameters())
         return {"loss": loss.item(), "q_tot_mean": q_tot.mean().item()}
