@@ -43,7 +43,8 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
     :param chunk_length: Y, steps per chunk; ``buffer_size`` must be a multiple of it
     :param critic_state_shape: per-sample shape of the critic state, or None for a feed-forward critic
     :param group_size: G, consecutive slots that share one critic (and one critic state); ``n_envs`` must be
-        a multiple of it. With G > 1 minibatches carry the ``"state"`` image of each group's first slot only.
+        a multiple of it. With G > 1 the buffer keeps, and minibatches carry, the ``"state"`` image of each
+        group's first slot only.
     """
 
     def __init__(
@@ -75,6 +76,9 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
 
     def reset(self) -> None:
         super().reset()
+        for key in self.leader_keys:  # kept for each group's first slot only (a third of the memory with 3 UAVs)
+            obs = self.observations[key]
+            self.observations[key] = np.zeros((obs.shape[0], self.n_envs // self.group_size, *obs.shape[2:]), obs.dtype)
         self.values_norm = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         n_chunks = self.buffer_size // self.chunk_length
         self.critic_states = (
@@ -84,9 +88,25 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
         )
 
     def add(self, obs, action, reward, episode_start, value, log_prob, value_norm=None) -> None:  # type: ignore[override]
+        """SB3's ``add`` for these spaces (Box observations, Discrete actions), writing into the arrays without
+        its intermediate copies; the leader keys from each group's first slot."""
+        pos = self.pos
         if value_norm is not None:
-            self.values_norm[self.pos] = value_norm.detach().cpu().numpy().reshape(self.n_envs)
-        super().add(obs, action, reward, episode_start, value, log_prob)
+            self.values_norm[pos] = value_norm.detach().cpu().numpy().reshape(self.n_envs)
+        for key, store in self.observations.items():
+            store[pos] = obs[key][:: self.group_size] if key in self.leader_keys else obs[key]
+        self.actions[pos] = action.reshape(self.n_envs, self.action_dim)
+        self.rewards[pos] = reward
+        self.episode_starts[pos] = episode_start
+        self.values[pos] = value.detach().cpu().numpy().reshape(self.n_envs)
+        self.log_probs[pos] = log_prob.detach().cpu().numpy().reshape(self.n_envs)
+        self.pos += 1
+        if self.pos == self.buffer_size:
+            self.full = True
+
+    def to_torch(self, array: np.ndarray, copy: bool = False) -> th.Tensor:
+        """Without SB3's second copy: every array served here is a fresh gather from the buffer."""
+        return th.tensor(array, device=self.device) if copy else th.as_tensor(array, device=self.device)
 
     def store_critic_state(self, state: th.Tensor | None) -> None:
         """Keep the critic state before the current step, when that step starts a chunk."""
@@ -118,7 +138,7 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
             # a group's critic reads only its first slot's state image: gather no more (it is most of the data)
             yield ChunkSamples(
                 observations={
-                    key: self.to_torch(obs[t[..., :1], e[..., :1]] if key in self.leader_keys else obs[t, e])
+                    key: self.to_torch(obs[t[..., :1], e[..., :1] // G] if key in self.leader_keys else obs[t, e])
                     for key, obs in self.observations.items()
                 },
                 actions=self.to_torch(self.actions[t, e]),

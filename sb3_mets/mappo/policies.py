@@ -154,9 +154,17 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         return self.action_dist.proba_distribution(action_logits=self.action_logits(obs))
 
     def evaluate_actions(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Log-probability and entropy of ``actions`` under the current actor."""
-        dist = self.action_distribution(obs)
-        return dist.log_prob(actions), dist.entropy()
+        """Log-probability and entropy of ``actions`` under the current actor.
+
+        The operations of ``torch.distributions.Categorical`` (hence the same values to the bit), without
+        building the object and validating its arguments on every minibatch.
+        """
+        logits = self.action_logits(obs)
+        logits = logits - logits.logsumexp(dim=-1, keepdim=True)
+        log_prob = logits.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
+        probs = th.softmax(logits, dim=-1)
+        entropy = -(th.clamp(logits, min=th.finfo(logits.dtype).min) * probs).sum(-1)
+        return log_prob, entropy
 
     #: what :meth:`actor_module` outputs (the ONNX export records it)
     actor_output = "logits"
