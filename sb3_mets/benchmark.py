@@ -201,10 +201,13 @@ def _zoo_hyperparams(algo: str) -> dict[str, Any]:
     return hp
 
 
-def bench_train(algo: str, repeats: int, rollouts: int = 2, vec_env: str = "native") -> tuple[float, list[float]]:
+def bench_train(
+    algo: str, repeats: int, rollouts: int = 2, vec_env: str = "native", parts: list | None = None
+) -> tuple[float, list[float]]:
     """Agent-steps/s of ``learn()`` with the default zoo config: ``rollouts`` rollouts per repeat (on-policy), or
     as many agent-steps of learning after a short warm-up that fills the replay (off-policy: the random
-    warm-up steps of ``learning_starts`` are not timed)."""
+    warm-up steps of ``learning_starts`` are not timed). ``parts``, when given, receives per timed run
+    ``(seconds, seconds in the VecEnv's step)``: what the env costs against the learner."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import make_vec_env
 
@@ -223,21 +226,42 @@ def bench_train(algo: str, repeats: int, rollouts: int = 2, vec_env: str = "nati
         if off_policy:
             model.learn(hp["learning_starts"])
         start = model.num_timesteps
+        env_seconds = _time_env_steps(model.env)
         t0 = time.perf_counter()
         model.learn(steps, reset_num_timesteps=not off_policy)
         dt = time.perf_counter() - t0
         venv.close()
         if r:
             rates.append((model.num_timesteps - start) / dt)
+            if parts is not None:
+                parts.append((dt, env_seconds[0]))
     return statistics.median(rates), rates
+
+
+def _time_env_steps(venv) -> list[float]:
+    """Accumulate the seconds spent in ``venv.step`` from now on (into the returned one-element list)."""
+    spent = [0.0]
+    step = venv.step
+
+    def timed_step(actions):
+        t0 = time.perf_counter()
+        try:
+            return step(actions)
+        finally:
+            spent[0] += time.perf_counter() - t0
+
+    venv.step = timed_step
+    return spent
 
 
 def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("mappo", "ets_mappo")) -> list[dict]:
     rows = []
     for algo in algos:
         for kind in ("supersuit", "native"):
-            median, rates = bench_train(algo, repeats, vec_env=kind)
+            parts: list[tuple[float, float]] = []
+            median, rates = bench_train(algo, repeats, vec_env=kind, parts=parts)
             copies = _zoo_hyperparams(algo).get("n_envs", 1)
+            total, env = (statistics.median(p[i] for p in parts) for i in (0, 1))
             rows.append(
                 {
                     "benchmark": "train",
@@ -245,9 +269,20 @@ def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=(
                     "copies": copies,
                     "agent_steps_per_s": median,
                     "repeats": rates,
+                    "seconds": total,
+                    "env_seconds": env,
                 }
             )
             _print_row(rows[-1])
+            print(
+                f"      of {total:.2f} s per run: env steps {env:.2f} s, the learner (acting, buffer, updates) {total - env:.2f} s"
+            )
+        ss, nat = rows[-2], rows[-1]
+        learner = nat["seconds"] - nat["env_seconds"]
+        print(
+            f"  {algo}: native / supersuit {nat['agent_steps_per_s'] / ss['agent_steps_per_s']:.2f}x; with a native env "
+            f"that cost nothing at most {ss['seconds'] / learner:.2f}x (Amdahl: the learner's share bounds it)"
+        )
     return rows
 
 

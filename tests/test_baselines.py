@@ -223,6 +223,32 @@ def test_joint_learners_refuse_a_flat_env_and_bad_values():
         BASELINES["iql"](env=make_vec_env(1, seed=0), batch_size=0)
     with pytest.raises(ValueError, match="policy_delay=0"):
         BASELINES["matd3"](env=_venv("matd3"), policy_delay=0)
+    with pytest.raises(ValueError, match="td_loss='l1' is not supported; allowed: 'mse', 'huber'"):
+        BASELINES["qmix"](env=_venv("qmix"), td_loss="l1")
+
+
+def test_qmix_td_loss_is_the_one_asked():
+    # with a delta far below the TD errors the Huber loss is delta * (|error| - delta / 2): not the MSE
+    losses = {}
+    for td_loss in ("mse", "huber"):
+        model = BASELINES["qmix"](env=_venv("qmix"), seed=0, td_loss=td_loss, huber_delta=1e-3, **SMALL)
+        model.learn(200)
+        samples = model.replay_buffer.sample(32)
+        with th.no_grad():
+            policy = model.policy
+            next_q = policy.next_values(samples.next_observations, True)
+            targets = samples.rewards + model.gamma * (1 - samples.dones) * policy.q_tot(next_q, samples.next_states, True)
+            chosen = policy.q_values(samples.observations).gather(-1, samples.actions.unsqueeze(-1)).squeeze(-1)
+            error = policy.q_tot(chosen, samples.states) - targets
+        original = model._clip_and_step
+        model._clip_and_step = lambda opt, loss, params: (losses.__setitem__(td_loss, (loss.item(), error)), None)[1]
+        th.manual_seed(0)
+        model._train_step(samples)
+        model._clip_and_step = original
+    mse, mse_error = losses["mse"]
+    huber, huber_error = losses["huber"]
+    assert mse == pytest.approx(float((mse_error**2).mean()), rel=1e-5)
+    assert huber == pytest.approx(float((1e-3 * (huber_error.abs() - 5e-4)).mean()), rel=1e-4)
 
 
 # ---------------------------------------------------------------------------- the CLI

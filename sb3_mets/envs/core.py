@@ -150,8 +150,17 @@ class METSCore:
         # state (allocated once; reset() fills it)
         self.belief = np.full((B, C + 1), cfg.prior)
         self.entropy_map = np.zeros((B, C + 1))
-        # what the LSFV shows per cell (float32): H(b), or -1 for known obstacles and the sink (off the map)
-        self.lsfv_values = np.full((B, C + 1), -1.0, dtype=np.float32)
+        # what the LSFV shows per cell (float32): H(b), or -1 for known obstacles and off the map; kept on a map
+        # padded by the LSFV radius (at least 1) with -1, so that each UAV's window is a slice (observations())
+        r = cfg.obstacle_radius
+        self._pad = p = max(r, 1)
+        px, py = nx + 2 * p, ny + 2 * p
+        self.lsfv_padded = np.full((B, px, py), -1.0, dtype=np.float32)
+        xs_p, ys_p = np.divmod(np.arange(C), ny)
+        self._pad_of = np.append((xs_p + p) * py + ys_p + p, 0).astype(np.intp)  # cell -> padded index; sink -> a border
+        self._pad_stride = px * py
+        self._pad_offset = (np.arange(B) * self._pad_stride)[:, None, None]
+        self._disc_pad_table = self._pad_of[self._disc_table]  # (C, D) the scan discs, in padded indices
         self._goal_count = np.zeros(B * (C + 1), dtype=np.int32)  # scratch of _move_targets, kept at zero
         self.obstacle_cells = np.full((B, cfg.n_obstacles), C, dtype=np.int64)  # padded with the sink
         words = max(1, (cfg.n_obstacles + 63) // 64)
@@ -199,7 +208,6 @@ class METSCore:
         self._chunk_steps = max(1, min(cfg.max_steps, 64))
         self._chunk = np.empty((B, self._chunk_steps, self._n_draws))
         self._chunk_pos = np.full(B, self._chunk_steps, dtype=np.intp)  # next step's row; K: none drawn
-        self._chunk_start: list[dict | None] = [None] * B  # each generator's state before its chunk
         self.rngs = [np.random.default_rng() for _ in range(B)]
         self._make_views()
 
@@ -212,7 +220,6 @@ class METSCore:
     def rngs(self, generators: list) -> None:
         self._rngs = list(generators)
         self._chunk_pos[:] = self._chunk_steps
-        self._chunk_start = [None] * self.n_copies
         # chunked draws need a bit generator that can be advanced (PCG64, the default, can)
         self._chunked = all(isinstance(g, np.random.Generator) and hasattr(g.bit_generator, "advance") for g in self._rngs)
 
@@ -234,9 +241,7 @@ class METSCore:
         aligned = self.n_copies == 1 or (pos == pos[0]).all()  # copies reset together, as in the native VecEnv
         if pos[0] >= K or not aligned:
             for i in np.flatnonzero(pos >= K):
-                g = self._rngs[i]
-                self._chunk_start[i] = g.bit_generator.state
-                g.random(out=self._chunk[i])
+                self._rngs[i].random(out=self._chunk[i])
                 pos[i] = 0
         # aligned copies share a row: a view then, not a gather
         draws = self._chunk[:, pos[0]] if aligned else self._chunk[self._rows[:, 0], pos]
@@ -250,14 +255,13 @@ class METSCore:
             return
         K, pos = self._chunk_steps, self._chunk_pos
         for i in idx:
-            if pos[i] < K and self._chunk_start[i] is not None:
-                start = self._chunk_start[i]
+            if pos[i] < K:  # back over the unused rest of the chunk (PCG64 steps backwards as well)
                 bits = self._rngs[i].bit_generator
-                bits.state = start
-                bits.advance(int(pos[i]) * self._n_draws)
-                if "has_uint32" in start:  # advance() drops the buffered 32-bit half, which doubles never use
+                before = bits.state
+                bits.advance(-int(K - pos[i]) * self._n_draws)
+                if "has_uint32" in before:  # advance() drops the buffered 32-bit half, which doubles never use
                     state = bits.state
-                    state["has_uint32"], state["uinteger"] = start["has_uint32"], start["uinteger"]
+                    state["has_uint32"], state["uinteger"] = before["has_uint32"], before["uinteger"]
                     bits.state = state
             pos[i] = K
 
@@ -265,7 +269,13 @@ class METSCore:
         """Flat views (``*_flat``) of the per-cell arrays (see step()); rebuilt after unpickling, which would
         split them from their arrays."""
         self._belief_flat = self.belief.reshape(-1)
-        self._lsfv_flat = self.lsfv_values.reshape(-1)
+        self._lsfv_flat = self.lsfv_padded.reshape(-1)
+        p, r, (nx, ny) = self._pad, self.config.obstacle_radius, self.config.grid_size
+        self._lsfv_interior = self.lsfv_padded[:, p : p + nx, p : p + ny]
+        # every (2r+1)^2 window of the padded map, by its centre cell: windows[b, x, y] is the LSFV at (x, y)
+        self._lsfv_windows = np.lib.stride_tricks.sliding_window_view(self.lsfv_padded, (2 * r + 1,) * 2, axis=(1, 2))[
+            :, p - r :, p - r :
+        ]
         self._above_flat = self.above.reshape(-1)
         self._target_at_flat = self.target_at.reshape(-1)
         self._entropy_flat = self.entropy_map.reshape(-1)
@@ -429,7 +439,9 @@ class METSCore:
         flat = cells.reshape(-1)
         h = entropy(bflat[flat])
         self._entropy_flat[flat] = h
-        self._lsfv_flat[flat] = np.where(self._known_flat[flat], -1.0, h)
+        self._lsfv_flat[(self._disc_pad_table[cell] + self._pad_offset).reshape(-1)] = np.where(
+            self._known_flat[flat], -1.0, h
+        )
         new_total = self.entropy_map[:, :C].sum(axis=1)
         info_gain = self.total_entropy - new_total  # J_E, Eq. 13
         self.total_entropy = new_total
@@ -490,7 +502,7 @@ class METSCore:
             self.belief[r2, area] = np.minimum(np.maximum(cfg.p_max + self.belief[r2, area] * factor, lo), hi)
         self.entropy_map[:] = entropy(self.belief)
         self.total_entropy = self.entropy_map[:, :C].sum(axis=1)
-        self.lsfv_values[:] = np.where(self.known_obstacles, -1.0, self.entropy_map)
+        self._set_lsfv(slice(None))
         return True
 
     def _set_obstacles(self, idx: np.ndarray, cells: np.ndarray) -> None:
@@ -547,9 +559,15 @@ class METSCore:
             risen = risen[np.concatenate(([True], risen[1:] != risen[:-1]))]
         return np.bincount(risen // (C + 1), minlength=self.n_copies)
 
+    def _set_lsfv(self, idx) -> None:
+        """The LSFV map of copies ``idx`` (an index array or a slice) from their entropy and known obstacles."""
+        C = self.n_cells
+        values = np.where(self.known_obstacles[idx, :C], -1.0, self.entropy_map[idx, :C])
+        self._lsfv_interior[idx] = values.reshape(-1, self.nx, self.ny)
+
     def _update_obstacle_views(self, idx: np.ndarray) -> None:
         """The LSFV values of copies ``idx``: H(b), or -1 for known obstacles and the sink."""
-        self.lsfv_values[idx] = np.where(self.known_obstacles[idx], -1.0, self.entropy_map[idx])
+        self._set_lsfv(idx)
         unknown = ~self.known_obstacles[idx[:, None], self.obstacle_cells[idx]]  # (n, K); the padding is known
         self._unknown_bits[idx] = _pack_bits(unknown, self._unknown_bits.shape[1])
 
@@ -570,7 +588,7 @@ class METSCore:
         rows = rows[r]
         cells = self.obstacle_cells[rows, k]
         self.known_obstacles[rows, cells] = True
-        self.lsfv_values[rows, cells] = -1.0
+        self._lsfv_flat[rows * self._pad_stride + self._pad_of[cells]] = -1.0
 
     def _update_report_prob(self, idx=None) -> None:
         """P(report "target") per cell: p over a stationary target, escape_detect_prob over an escaping one
@@ -679,9 +697,8 @@ class METSCore:
         W = self.window_size
         out = np.empty((B, U, self.config.obs_size), dtype=np.float32)
         out[:, :, :C] = self.belief[:, :C].astype(np.float32)[:, None]  # converted once, then copied per UAV
-        win = self._win_table[self.uav_cell]  # (B, U, W) cells of each LSFV, made flat indices in place
-        win += self._row_offset
-        np.take(self._lsfv_flat, win, out=out[:, :, C : C + W])
+        # each UAV's window, a slice of the padded LSFV map (one strided copy, no index arrays)
+        out[:, :, C : C + W] = self._lsfv_windows[self._rows, self.uav_xy[..., 0], self.uav_xy[..., 1]].reshape(B, U, W)
         pos = C + W
         if self.config.gcla:
             out[:, :, pos : pos + 9] = (self.entropy_map[:, :C] @ self._zones)[:, None, :]
