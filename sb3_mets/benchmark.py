@@ -275,7 +275,8 @@ def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=(
             )
             _print_row(rows[-1])
             print(
-                f"      of {total:.2f} s per run: env steps {env:.2f} s, the learner (acting, buffer, updates) {total - env:.2f} s"
+                f"      of {total:.2f} s per run: env steps {env:.2f} s, "
+                f"the learner (acting, buffer, updates) {total - env:.2f} s"
             )
         ss, nat = rows[-2], rows[-1]
         learner = nat["seconds"] - nat["env_seconds"]

@@ -241,7 +241,7 @@ def test_qmix_td_loss_is_the_one_asked():
             chosen = policy.q_values(samples.observations).gather(-1, samples.actions.unsqueeze(-1)).squeeze(-1)
             error = policy.q_tot(chosen, samples.states) - targets
         original = model._clip_and_step
-        model._clip_and_step = lambda opt, loss, params: (losses.__setitem__(td_loss, (loss.item(), error)), None)[1]
+        model._clip_and_step = lambda opt, loss, params, k=td_loss, e=error: losses.__setitem__(k, (loss.item(), e))
         th.manual_seed(0)
         model._train_step(samples)
         model._clip_and_step = original
