@@ -150,7 +150,8 @@ def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[d
     big = rows[-1]
     print(
         f"  resident memory, fresh process, native VecEnv at 256 copies after 1,000 steps: {big['rss_mb']:.0f} MB, "
-        f"of which {big['rss_imports_mb']:.0f} MB before it was made (Python, NumPy and SB3, which imports torch)"
+        f"of which {big['rss_imports_mb']:.0f} MB before it was made (Python, NumPy and SB3, which imports torch): "
+        f"the VecEnv itself {big['rss_mb'] - big['rss_imports_mb']:.0f} MB"
     )
     return rows
 

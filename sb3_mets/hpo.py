@@ -52,6 +52,7 @@ def _q_space(trial) -> None:
     trial.suggest_categorical("target_update_interval", [50, 200, 1000])
     trial.suggest_float("exploration_fraction", 0.05, 0.5)
     trial.suggest_float("exploration_final_eps", 0.01, 0.1)
+    trial.suggest_categorical("train_freq", [1, 2, 4, 8])  # the replay ratio (docs/algorithms.md)
 
 
 def _maddpg_space(trial) -> None:
@@ -60,6 +61,7 @@ def _maddpg_space(trial) -> None:
     trial.suggest_categorical("batch_size", [64, 128, 256, 512])
     trial.suggest_float("tau", 0.002, 0.05, log=True)
     trial.suggest_float("gumbel_temperature", 0.5, 2.0)
+    trial.suggest_categorical("train_freq", [1, 2, 4])
 
 
 def convert_maddpg_params(params: dict[str, Any]) -> dict[str, Any]:

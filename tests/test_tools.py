@@ -76,8 +76,11 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
 def test_benchmark_train_and_latency_functions(tmp_path):
     from sb3_mets.benchmark import bench_latency, bench_train
 
-    median, rates = bench_train("mappo", repeats=1, rollouts=1)
+    parts = []
+    median, rates = bench_train("mappo", repeats=1, rollouts=1, parts=parts)
     assert median > 0 and len(rates) == 1
+    ((total, env_seconds),) = parts  # the env's share of the run, timed around the VecEnv's step
+    assert 0 < env_seconds < total
     seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path))
     onnx_seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path), onnx=True)
     assert 0 < onnx_seconds < 1

@@ -10,7 +10,8 @@ default: &default
   buffer_size: 50000             # joint transitions (1,000 episodes; about 0.3 GB)
   learning_starts: 30000         # agent-steps of random actions first (200 episodes)
   batch_size: 256
-  train_freq: 1                  # one update per VecEnv step (8 joint transitions)
+  train_freq: 4                  # one update per 4 VecEnv steps (32 joint transitions), as QMIX: each transition
+                                 # sampled ~8 times; at 1 (32 times) coverage 0.65 ± 0.19 over 3 seeds (docs/algorithms.md)
   gradient_steps: 1
   target_update_interval: 200    # gradient steps between hard target copies
   tau: 1.0

@@ -10,7 +10,7 @@ default: &default
   buffer_size: 50000             # joint transitions (1,000 episodes; about 0.85 GB)
   learning_starts: 30000         # agent-steps of random actions first (200 episodes)
   batch_size: 256
-  train_freq: 1
+  train_freq: 1                  # one update per VecEnv step: at 4 (as QMIX and IQL) MADDPG learned slower
   gradient_steps: 1
   tau: 0.01                      # Polyak coefficient of the targets
   policy_delay: 1
