@@ -113,3 +113,32 @@ def test_chunked_draws_equal_step_by_step_draws(max_steps):
     chunked._rewind(np.arange(B))  # what a reset does first: then the generators stand in the same place
     for a, b in zip(chunked.rngs, stepwise.rngs):
         assert a.bit_generator.state == b.g.bit_generator.state
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"gcla": True}, {"obstacle_radius": 0}, {"obstacle_radius": 6, "grid_size": (9, 13)}])
+def test_observations_match_the_state_they_are_kept_in_step_with(kwargs):
+    # the core keeps float32 copies (the belief, a padded LSFV map) updated where they change; they must
+    # equal what the state gives directly, step after step, through resets and GCLA ascents
+    cfg = METSConfig(max_steps=12, **kwargs)
+    core = METSCore(cfg, 3)
+    core.seed(5)
+    core.reset()
+    rng = np.random.default_rng(2)
+    C, r = core.n_cells, cfg.obstacle_radius
+    offsets = [(dx, dy) for dx in range(-r, r + 1) for dy in range(-r, r + 1)]
+    for _ in range(40):
+        _, done = core.step(rng.integers(0, 9, (3, cfg.n_uavs)))
+        if done.any():
+            core.reset(np.flatnonzero(done))
+        obs = core.observations()
+        assert np.array_equal(obs[..., :C], np.broadcast_to(core.belief[:, None, :C].astype(np.float32), obs[..., :C].shape))
+        assert np.array_equal(core.agent_states()[:, :, 0].reshape(3, cfg.n_uavs, C), obs[..., :C])
+        lsfv = np.where(core.known_obstacles[:, :C], -1.0, core.entropy_map[:, :C]).astype(np.float32)
+        for b in range(3):
+            for u in range(cfg.n_uavs):
+                x, y = core.uav_xy[b, u]
+                expected = [
+                    lsfv[b, (x + dx) * core.ny + y + dy] if 0 <= x + dx < core.nx and 0 <= y + dy < core.ny else -1.0
+                    for dx, dy in offsets
+                ]
+                assert np.array_equal(obs[b, u, C : C + len(offsets)], np.float32(expected))

@@ -149,6 +149,10 @@ class METSCore:
 
         # state (allocated once; reset() fills it)
         self.belief = np.full((B, C + 1), cfg.prior)
+        # the belief as the observations carry it (float32), kept in step with ``belief`` where it changes
+        # rather than converted whole for every observation
+        self.belief32 = self.belief.astype(np.float32)
+        self._near_uav = np.zeros(B * (C + 1), dtype=bool)  # scratch of _targets_react, kept False
         self.entropy_map = np.zeros((B, C + 1))
         # what the LSFV shows per cell (float32): H(b), or -1 for known obstacles and off the map; kept on a map
         # padded by the LSFV radius (at least 1) with -1, so that each UAV's window is a slice (observations())
@@ -269,6 +273,7 @@ class METSCore:
         """Flat views (``*_flat``) of the per-cell arrays (see step()); rebuilt after unpickling, which would
         split them from their arrays."""
         self._belief_flat = self.belief.reshape(-1)
+        self._belief32_flat = self.belief32.reshape(-1)
         self._lsfv_flat = self.lsfv_padded.reshape(-1)
         p, r, (nx, ny) = self._pad, self.config.obstacle_radius, self.config.grid_size
         self._lsfv_interior = self.lsfv_padded[:, p : p + nx, p : p + ny]
@@ -318,6 +323,7 @@ class METSCore:
         self.target_at[idx] = -1
         self.target_at[idx[:, None], tgt_cells] = np.arange(T)[None, :]
         self.belief[idx] = cfg.prior
+        self.belief32[idx] = cfg.prior
         self.entropy_map[idx] = float(entropy(np.float64(cfg.prior)))
         self.total_entropy[idx] = self.entropy_map[idx, :C].sum(axis=1)
         self.scanned[idx] = False
@@ -437,7 +443,9 @@ class METSCore:
         # obstacles within a UAV's LSFV window become known to all
         self._discover_obstacles()
         flat = cells.reshape(-1)
-        h = entropy(bflat[flat])
+        scanned_b = bflat[flat]
+        self._belief32_flat[flat] = scanned_b
+        h = entropy(scanned_b)
         self._entropy_flat[flat] = h
         self._lsfv_flat[(self._disc_pad_table[cell] + self._pad_offset).reshape(-1)] = np.where(
             self._known_flat[flat], -1.0, h
@@ -500,6 +508,7 @@ class METSCore:
             r2 = rows[:, None]
             factor = np.exp(-cfg.ascent_rate * k[rows, j])[:, None]
             self.belief[r2, area] = np.minimum(np.maximum(cfg.p_max + self.belief[r2, area] * factor, lo), hi)
+        self.belief32[:] = self.belief
         self.entropy_map[:] = entropy(self.belief)
         self.total_entropy = self.entropy_map[:, :C].sum(axis=1)
         self._set_lsfv(slice(None))
@@ -605,9 +614,11 @@ class METSCore:
         cfg, T = self.config, self.n_targets
         if T == 0:
             return
-        near_uav = np.zeros(self.n_copies * (self.n_cells + 1), dtype=bool)  # cells within n_t of a UAV
-        near_uav[self._alert_table[self.uav_cell] + self._row_offset] = True
+        near_uav = self._near_uav  # cells within n_t of a UAV, set for this look-up and cleared after it
+        around = self._alert_table[self.uav_cell] + self._row_offset
+        near_uav[around] = True
         alerted = near_uav[self.target_cell + self._row_offset[:, 0]]
+        near_uav[around] = False
         start = alerted & (self.target_state == STATIONARY) & (self.attempts_left > 0)
         if start.any():
             sb, sj = np.nonzero(start)  # indices once: each boolean-mask assignment would search again
@@ -696,7 +707,7 @@ class METSCore:
         B, U, C = self.n_copies, self.n_uavs, self.n_cells
         W = self.window_size
         out = np.empty((B, U, self.config.obs_size), dtype=np.float32)
-        out[:, :, :C] = self.belief[:, :C].astype(np.float32)[:, None]  # converted once, then copied per UAV
+        out[:, :, :C] = self.belief32[:, None, :C]
         # each UAV's window, a slice of the padded LSFV map (one strided copy, no index arrays)
         out[:, :, C : C + W] = self._lsfv_windows[self._rows, self.uav_xy[..., 0], self.uav_xy[..., 1]].reshape(B, U, W)
         pos = C + W
@@ -714,7 +725,7 @@ class METSCore:
         at 0-2, then (after ``uav_planes`` UAV planes) cells scanned, time left [, true targets]."""
         C = self.n_cells
         expand = (slice(None),) + (None,) * (out.ndim - 3)  # broadcast over a UAV axis when there is one
-        out[..., 0, :] = self.belief[:, :C][expand]
+        out[..., 0, :] = self.belief32[:, :C][expand]
         out[..., 1, :] = self.entropy_map[:, :C][expand]
         out[..., 2, :] = self.known_obstacles[:, :C][expand]
         k = 3 + uav_planes
