@@ -153,15 +153,22 @@ def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[d
         f"of which {big['rss_imports_mb']:.0f} MB before it was made (Python, NumPy and SB3, which imports torch): "
         f"the VecEnv itself {big['rss_mb'] - big['rss_imports_mb']:.0f} MB"
     )
+    print(
+        f"  the same env without SB3 (METSBatchEnv, no torch), fresh process, 256 copies after 1,000 steps: "
+        f"{big['rss_batch_mb']:.0f} MB"
+    )
     return rows
 
 
 _MEMORY_PROBE = """
-import json, sys, numpy as np
-from sb3_mets.benchmark import _rss_mb
-from sb3_mets.envs import METSVecEnv
+import json, os, sys, numpy as np
+import sb3_mets.envs
+def _rss_mb():  # as sb3_mets.benchmark's, which this probe does not import (it imports SB3)
+    with open(f"/proc/{os.getpid()}/status") as f:
+        return int(f.read().split("VmRSS:")[1].split()[0]) / 1024
+kind = getattr(sb3_mets.envs, "METSVecEnv" if sys.argv[3] == "sb3" else "METSBatchEnv")  # imports what it needs
 before = _rss_mb()
-venv = METSVecEnv(int(sys.argv[1]), seed=0, **json.loads(sys.argv[2]))
+venv = kind(int(sys.argv[1]), seed=0, **json.loads(sys.argv[2]))
 venv.reset()
 actions = np.random.default_rng(0).integers(0, 9, (64, venv.num_envs))
 for i in range(1000):
@@ -171,13 +178,17 @@ print(json.dumps({"rss_imports_mb": before, "rss_mb": _rss_mb()}))
 
 
 def _native_memory(copies: int, env_kwargs: dict) -> dict[str, float]:
-    """Resident memory of a fresh process running the native VecEnv (what the env itself costs)."""
+    """Resident memory of a fresh process running the native VecEnv (SB3's ``METSVecEnv``, ``rss_mb``, of which
+    ``rss_imports_mb`` before it was made) and of one running the same env without SB3 (``METSBatchEnv``,
+    ``rss_batch_mb``: no torch)."""
     import subprocess
 
-    out = subprocess.run(
-        [sys.executable, "-c", _MEMORY_PROBE, str(copies), json.dumps(env_kwargs)], capture_output=True, text=True, check=True
-    ).stdout
-    return json.loads(out.strip().splitlines()[-1])
+    def probe(kind: str) -> dict[str, float]:
+        args = [sys.executable, "-c", _MEMORY_PROBE, str(copies), json.dumps(env_kwargs), kind]
+        return json.loads(subprocess.run(args, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
+
+    sb3, batch = probe("sb3"), probe("batch")
+    return {**sb3, "rss_batch_mb": batch["rss_mb"], "rss_batch_imports_mb": batch["rss_imports_mb"]}
 
 
 def _print_row(row: dict[str, Any]) -> None:

@@ -96,3 +96,32 @@ def test_export_cli(tmp_path):
         [sys.executable, "-m", "sb3_mets.export", "--algo", "lawnmower"], capture_output=True, text=True, timeout=120
     )
     assert bad.returncode == 2 and "planner" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_onnx_actor_flies_the_batch_env_without_torch(tmp_path):
+    # README's torch-free simulation: the exported actor on METSBatchEnv, against the SB3 model on METSVecEnv
+    from sb3_mets.envs import METSVecEnv
+
+    model, env_kwargs = _model("mappo")
+    onnx_path, _ = export_actor(model, str(tmp_path / "actor.onnx"), "mappo", env_kwargs)
+    code = (
+        "import json, sys, numpy as np\n"
+        "from sb3_mets.deploy import OnnxActor\n"
+        "from sb3_mets.envs import METSBatchEnv\n"
+        f"actor = OnnxActor({onnx_path!r})\n"
+        f"env = METSBatchEnv(4, seed=1000, **json.loads({json.dumps(json.dumps(env_kwargs))}))\n"
+        "obs, total = env.reset(), 0.0\n"
+        "for _ in range(30):\n"
+        "    obs, rewards, dones, infos = env.step(actor.predict(obs)[0])\n"
+        "    total += float(rewards.sum())\n"
+        "print(repr(total), 'torch' in sys.modules, 'stable_baselines3' in sys.modules)\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    total, torch_in, sb3_in = proc.stdout.split()
+    venv = METSVecEnv(4, seed=1000, **env_kwargs)
+    obs, expected = venv.reset(), 0.0
+    for _ in range(30):
+        obs, rewards, dones, infos = venv.step(model.predict(obs, deterministic=True)[0])
+        expected += float(rewards.sum())
+    assert float(total) == expected and (torch_in, sb3_in) == ("False", "False")

@@ -120,3 +120,43 @@ def test_sb3_learners_run_on_native():
 def test_make_vec_env_rejects_unknown_kind():
     with pytest.raises(ValueError, match="vec_env='gpu' is invalid"):
         make_vec_env(1, vec_env="gpu")
+
+
+_TORCH_FREE = """
+import sys
+import numpy as np
+from sb3_mets.envs import METSBatchEnv
+env = METSBatchEnv(8, seed=3, obs_type="dict")
+obs = env.reset()
+ends = 0
+for _ in range(120):
+    obs, rewards, dones, infos = env.step(np.random.default_rng(0).integers(0, 9, env.num_envs))
+    ends += int(dones.sum())
+assert ends == 2 * env.num_envs, ends  # two time-limit ends of 50 steps in 120
+print(sorted(m for m in ("torch", "stable_baselines3", "supersuit") if m in sys.modules), obs["state"].shape)
+"""
+
+
+def test_batch_env_runs_without_sb3_or_torch():
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", _TORCH_FREE], capture_output=True, text=True, timeout=120, check=True)
+    assert out.stdout.split("\n")[0] == "[] (24, 7, 20, 20)", out.stdout + out.stderr
+
+
+@pytest.mark.parametrize("kwargs", SCENARIOS[1:3])
+def test_batch_env_is_the_vec_env_without_sb3s_base(kwargs):
+    from sb3_mets.envs import METSBatchEnv
+
+    batch, vec = METSBatchEnv(3, seed=9, **kwargs), METSVecEnv(3, seed=9, **kwargs)
+    from stable_baselines3.common.vec_env import VecEnv
+
+    assert isinstance(vec, VecEnv) and not isinstance(batch, VecEnv) and batch.num_envs == vec.num_envs
+    assert _same(batch.reset(), vec.reset())
+    rng = np.random.default_rng(4)
+    for _ in range(60):
+        actions = rng.integers(0, 9, batch.num_envs)
+        for a, b in zip(batch.step(actions), vec.step(actions)):
+            assert all(_same(x, y) for x, y in zip(a, b)) if isinstance(a, list) else _same(a, b)
+    assert batch.get_attr("step_count") == vec.get_attr("step_count")

@@ -69,6 +69,7 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
         ("native", 256),
     ]
     assert rows[-1]["rss_mb"] > rows[-1]["rss_imports_mb"] > 0
+    assert 0 < rows[-1]["rss_batch_mb"] < rows[-1]["rss_imports_mb"]  # the env without SB3 imports no torch
     assert all(r["agent_steps_per_s"] > 0 and len(r["repeats"]) == 2 for r in rows)
     assert data["machine"]["cpu_count"] == os.cpu_count()
 

@@ -1,7 +1,8 @@
 """The METS-v0 environment: config, batched core, PettingZoo env, rendering and SB3 vector envs.
 
 The SB3 vector envs (``METSVecEnv``, ``make_vec_env``, ...) are imported on first use: SB3 imports torch,
-which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does not need.
+which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does not need;
+``METSBatchEnv`` is the native vector env without SB3's base class, for processes that only simulate.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from sb3_mets.envs.mets_v0 import METSParallelEnv, parallel_env, raw_env
 from sb3_mets.envs.registration import ENV_IDS, make, register_envs
 
 _LAZY = {
+    "METSBatchEnv": "sb3_mets.envs.batch_env",
     "METSVecEnv": "sb3_mets.envs.native_vec_env",
     "VEC_ENV_KINDS": "sb3_mets.envs.vec_env",
     "METSVecMonitor": "sb3_mets.envs.vec_env",
@@ -33,6 +35,7 @@ __all__ = [
     "METSConfig",
     "METSCore",
     "METSParallelEnv",
+    "METSBatchEnv",
     "METSVecEnv",
     "METSVecMonitor",
     "VEC_ENV_KINDS",

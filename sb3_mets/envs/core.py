@@ -571,6 +571,8 @@ class METSCore:
     def _set_lsfv(self, idx) -> None:
         """The LSFV map of copies ``idx`` (an index array or a slice) from their entropy and known obstacles."""
         C = self.n_cells
+        if not isinstance(idx, slice) and len(idx) == self.n_copies and (idx == np.arange(self.n_copies)).all():
+            idx = slice(None)  # every copy (a reset of the native VecEnv): slices, not fancy indexing
         values = np.where(self.known_obstacles[idx, :C], -1.0, self.entropy_map[idx, :C])
         self._lsfv_interior[idx] = values.reshape(-1, self.nx, self.ny)
 
