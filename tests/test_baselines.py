@@ -159,6 +159,8 @@ class CraftedVecEnv(VecEnv):
         pass
 
     def get_attr(self, attr_name, indices=None):
+        if attr_name == "render_mode":  # SB3's VecEnv asks, and warns without an answer
+            return [None] * 6
         raise AttributeError(attr_name)
 
     def set_attr(self, attr_name, value, indices=None):

@@ -15,6 +15,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from sb3_mets.common.conv_lstm import ConvLSTM
+from sb3_mets.common.mlp import run_layers
 from sb3_mets.common.noisy import NoisyLinear
 
 __all__ = ["STEEExtractor", "StateMLPExtractor"]
@@ -47,7 +48,7 @@ class StateMLPExtractor(BaseFeaturesExtractor):
         if observations.dim() == 5:
             T, N = observations.shape[:2]
             return self.net(observations.flatten(0, 1)).reshape(T, N, -1), None
-        return self.net(observations), None
+        return run_layers(self.net, observations), None  # (acting: see run_layers)
 
 
 class STEEExtractor(BaseFeaturesExtractor):

@@ -45,5 +45,11 @@ class ValueNorm(nn.Module):
         return (x - mean) / var.sqrt()
 
     def denormalize(self, x: th.Tensor) -> th.Tensor:
+        return self.frozen_denormalizer()(x)
+
+    def frozen_denormalizer(self):
+        """``denormalize`` with the present statistics computed once (the same values to the bit): for a
+        rollout, over which they do not change; two operations per call instead of nine."""
         mean, var = self.mean_var()
-        return x * var.sqrt() + mean
+        std = var.sqrt()
+        return lambda x: x * std + mean

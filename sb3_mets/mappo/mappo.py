@@ -220,14 +220,19 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         """Normalized values of every slot: the critic runs once per slot group (a copy's UAVs with a team
         critic) on the group's first slot, from the carried state, which it advances when ``advance``."""
         G = self.critic_group
-        starts = th.as_tensor(np.asarray(episode_starts)[::G], dtype=th.float32, device=self.device)
+        starts = (  # only a recurrent critic reads them
+            th.as_tensor(np.asarray(episode_starts)[::G], dtype=th.float32, device=self.device)
+            if self.recurrent_critic
+            else None
+        )
         values_norm, new_state = self.policy.critic_values(state_obs[::G], self._critic_state, starts)
         if advance:
             self._critic_state = new_state
         return values_norm.repeat_interleave(G)
 
-    def _denormalize(self, values_norm: th.Tensor) -> th.Tensor:
-        return self.policy.value_norm.denormalize(values_norm) if self.use_value_norm else values_norm
+    def _denormalizer(self):
+        """Normalized values -> values, with the value statistics of now (they change in ``train`` only)."""
+        return self.policy.value_norm.frozen_denormalizer() if self.use_value_norm else lambda values_norm: values_norm
 
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: ChunkedDictRolloutBuffer, n_rollout_steps: int
@@ -239,14 +244,17 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         n_steps = 0
         rollout_buffer.reset()
         callback.on_rollout_start()
+        denormalize = self._denormalizer()
 
+        # inference_mode: no_grad without autograd's version counters (less per-operation overhead); nothing
+        # made here enters a backward pass (the buffer keeps NumPy copies)
         while n_steps < n_rollout_steps:
             rollout_buffer.store_critic_state(self._critic_state)
-            with th.no_grad():
+            with th.inference_mode():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 actions, log_probs = self.policy(obs_tensor)
                 values_norm = self._group_values(obs_tensor["state"], self._last_episode_starts, advance=True)
-                values = self._denormalize(values_norm)
+                values = denormalize(values_norm)
             actions = actions.cpu().numpy()
             new_obs, rewards, dones, infos = env.step(actions)
             self.num_timesteps += env.num_envs
@@ -270,9 +278,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
                     np.stack([infos[i]["terminal_observation"]["state"] for i in truncated]), device=self.device
                 )
                 state = None if self._critic_state is None else self._critic_state[groups]
-                with th.no_grad():
+                with th.inference_mode():
                     v_norm, _ = self.policy.critic_values(terminal, state, th.zeros(len(groups), device=self.device))
-                v_term = self._denormalize(v_norm).cpu().numpy()
+                v_term = denormalize(v_norm).cpu().numpy()
                 for j, i in enumerate(truncated):
                     rewards[i : i + G] += self.gamma * v_term[j]
 
@@ -288,9 +296,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             self._last_obs = new_obs
             self._last_episode_starts = dones
 
-        with th.no_grad():  # value of the last state, without advancing the carried critic state
+        with th.inference_mode():  # value of the last state, without advancing the carried critic state
             v_norm = self._group_values(obs_as_tensor(new_obs, self.device)["state"], dones, advance=False)
-        rollout_buffer.compute_returns_and_advantage(last_values=self._denormalize(v_norm), dones=dones)
+        rollout_buffer.compute_returns_and_advantage(last_values=denormalize(v_norm), dones=dones)
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True

@@ -15,15 +15,25 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.mlp import run_layers
 from sb3_mets.common.noisy import reset_noise
 from sb3_mets.common.policies import ObsActorMixin, obs_part
 from sb3_mets.common.team_state import team_state
 from sb3_mets.common.value_norm import ValueNorm
 
-__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS"]
+__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "sample_categorical"]
 
 #: critic extractors by name, for YAML files: ``policy_kwargs: "dict(critic_extractor_class='stee')"``
 CRITIC_EXTRACTORS = {"mlp": StateMLPExtractor, "stee": STEEExtractor}
+
+
+def sample_categorical(probs: th.Tensor) -> th.Tensor:
+    """One draw per row of ``probs`` (N, K): what ``torch.multinomial(probs, 1).squeeze(-1)`` returns, from the
+    same random numbers, leaving the generator in the same state (its CPU kernel for one sample divides
+    the probabilities by exponential draws and takes the argmax; ``tests/test_mappo.py`` checks the
+    equality). Written out because the call itself costs ~10 times these three operations at rollout batch
+    sizes (46 against 5 µs per VecEnv step, measured inside a rollout)."""
+    return (probs / th.empty_like(probs).exponential_()).argmax(dim=-1)
 
 
 def _mlp(n_in: int, net_arch: list[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
@@ -126,6 +136,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
                 module.apply(partial(self.init_weights, gain=gain))
             if isinstance(self.critic_extractor, StateMLPExtractor):
                 self.critic_extractor.apply(partial(self.init_weights, gain=np.sqrt(2)))
+        self._actor_layers = (self.actor_norm, self.actor_net, self.action_net)  # a tuple: not in the state dict
         self.actor_parameters = [*self.actor_norm.parameters(), *self.actor_net.parameters(), *self.action_net.parameters()]
         self.critic_parameters = [*self.critic_extractor.parameters(), *self.value_net.parameters()]
         self.actor_optimizer = self.optimizer_class(self.actor_parameters, lr=lr_schedule(1), **self.optimizer_kwargs)
@@ -175,7 +186,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
 
     def action_logits(self, obs: th.Tensor) -> th.Tensor:
         """Unnormalized log-probabilities of the 9 moves, (N, 9)."""
-        return self.action_net(self.actor_net(self.actor_norm(obs.float())))
+        return run_layers(self._actor_layers, obs.float())  # acting: without the modules' call overhead
 
     def _predict(self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False) -> th.Tensor:
         obs = obs_part(observation)
@@ -186,15 +197,12 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
     def forward(self, obs: dict[str, th.Tensor], deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
         """Actions and their log-probabilities (the critic runs separately, with its state).
 
-        Samples from the logits directly (``torch.multinomial``, the generator SB3 seeds) rather than through
-        a ``torch.distributions`` object, whose construction and checks cost more than the actor itself at
-        rollout batch sizes.
+        Samples from the logits directly (the generator SB3 seeds) rather than through a
+        ``torch.distributions`` object, whose construction and checks cost more than the actor itself at
+        rollout batch sizes; see :func:`sample_categorical`.
         """
         log_probs = th.log_softmax(self.action_logits(obs["obs"]), dim=-1)
-        if deterministic:
-            actions = log_probs.argmax(dim=-1)
-        else:
-            actions = th.multinomial(log_probs.exp(), 1).squeeze(-1)
+        actions = log_probs.argmax(dim=-1) if deterministic else sample_categorical(log_probs.exp())
         return actions, log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
 
     # ------------------------------------------------------------------ critic
@@ -215,7 +223,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         """Normalized values V(s) for (N, C, H, W) or a sequence (T, N, C, H, W) of agent-specific state images
         (one per critic: with a team critic, one UAV's image per env copy); returns (values, new state)."""
         features, new_state = self.critic_extractor(self.critic_input(state_obs), critic_state, episode_starts)
-        return self.value_net(features).squeeze(-1), new_state
+        return run_layers(self.value_net, features).squeeze(-1), new_state
 
     def reset_noise(self, n_envs: int = 1) -> None:
         """Resample the critic's NoisyNet noise (a no-op without noisy layers)."""
