@@ -103,6 +103,65 @@ def test_stee_value_depends_on_earlier_steps_of_the_episode_only():
         STEEExtractor(space, hidden_channels=(4,))
 
 
+def test_sample_categorical_is_torch_multinomial():
+    """The written-out draw gives torch.multinomial's samples from the same generator state, and leaves the
+    generator where multinomial does (so seeded runs are unchanged by it)."""
+    from sb3_mets.mappo.policies import sample_categorical
+
+    probs = th.softmax(th.randn(24, 9, generator=th.Generator().manual_seed(1)) * 3, dim=-1)
+    probs[0] = th.tensor([0.0, 0.0, 1.0, 0, 0, 0, 0, 0, 0])  # a certain move
+    for seed in range(300):
+        th.manual_seed(seed)
+        expected, after = th.multinomial(probs, 1).squeeze(-1), th.rand(3)
+        th.manual_seed(seed)
+        got, got_after = sample_categorical(probs), th.rand(3)
+        assert th.equal(got, expected) and th.equal(got_after, after)
+    assert got[0] == 2
+
+
+def test_run_layers_matches_the_modules_in_inference_and_calls_them_in_training():
+    from sb3_mets.common.mlp import run_layers
+
+    th.manual_seed(0)
+    net = th.nn.Sequential(
+        th.nn.Flatten(), th.nn.LayerNorm(12), th.nn.Sequential(th.nn.Linear(12, 8), th.nn.ReLU()), th.nn.Tanh()
+    )
+    head = th.nn.Linear(8, 3)
+    x = th.randn(5, 3, 4)
+    with th.no_grad():
+        expected = head(net(x))
+    with th.inference_mode():
+        assert th.equal(run_layers((net, head), x), expected)  # functional path, the same bits
+    calls = []
+    head.register_forward_hook(lambda *args: calls.append(1))
+    out = run_layers((net, head), x)  # with autograd: the modules themselves (hooks run)
+    assert calls and out.requires_grad and th.equal(out.detach(), expected)
+
+
+def test_parallel_updates_reproducible_and_close_to_sequential():
+    """The critic's update in a second thread: the same seed gives the same parameters, and the updates are
+    those of the sequential loop up to float rounding (one torch thread against two)."""
+    if th.get_num_threads() < 2:
+        pytest.skip("needs 2 torch threads")
+
+    def run(parallel):
+        model = MAPPO("MAPPOPolicy", _venv(seed=5), seed=5, parallel_updates=parallel, **SMALL)
+        model.learn(240)
+        assert (model._update_pool() is not None) == parallel
+        return th.cat([p.detach().flatten() for p in model.policy.parameters()])
+
+    threads = th.get_num_threads()
+    first = run(True)
+    assert th.get_num_threads() == threads  # restored after each update phase
+    assert th.equal(first, run(True))
+    assert th.allclose(first, run(False), atol=1e-4)
+    assert MAPPO("MAPPOPolicy", _venv(), **SMALL)._update_pool() is not None  # default: on for an MLP critic
+    assert ETSMAPPO("MAPPOPolicy", _venv(gcla=True), **SMALL)._update_pool() is None  # and off for STEE
+    assert MAPPO("MAPPOPolicy", _venv(), target_kl=0.01, **SMALL)._update_pool() is None
+    with pytest.raises(ValueError, match="parallel_updates='yes' must be True, False or None"):
+        MAPPO("MAPPOPolicy", _venv(), parallel_updates="yes", **SMALL)
+
+
 def test_policy_networks_shapes_and_critics():
     venv = _venv()
     model = MAPPO("MAPPOPolicy", venv, **SMALL)
@@ -138,7 +197,7 @@ def test_training_unroll_from_stored_states_reproduces_rollout_values():
     model.policy.set_training_mode(False)
     for batch in buffer.get_chunks(None, chunked=True):
         with th.no_grad():
-            v, _ = model.policy.critic_values(
+            v, _ = model.policy.critic_values_of_input(  # the buffer keeps the critic's input
                 batch.observations["state"][:, :, 0], batch.critic_states, batch.episode_starts[:, :, 0]
             )
         assert th.allclose(v, batch.old_values_norm[:, :, 0], atol=1e-5)

@@ -66,7 +66,7 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
     args = ["--algo", algo, "-n", str(n), "--seed", "5", "-f", "logs", "--eval-freq", "1200", "--eval-episodes", "1"]
     run = tmp_path / "logs" / algo / "METS-v0_1"
     rc, out, err = _interrupt_when_running(_train(*args, *extra, cwd=tmp_path), run, sig)
-    assert rc == 130, err[-2000:]
+    assert rc == 130, f"stdout: {out[-1500:]}\nstderr: {err[-2000:]}"
     assert f"python -m sb3_mets.train --resume logs/{algo}/METS-v0_1" in err and "Traceback" not in err
     done = _num_timesteps(run / "METS-v0.zip")
     assert 0 < done < n

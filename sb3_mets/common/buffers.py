@@ -43,8 +43,8 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
     :param chunk_length: Y, steps per chunk; ``buffer_size`` must be a multiple of it
     :param critic_state_shape: per-sample shape of the critic state, or None for a feed-forward critic
     :param group_size: G, consecutive slots that share one critic (and one critic state); ``n_envs`` must be
-        a multiple of it. With G > 1 the buffer keeps, and minibatches carry, the ``"state"`` image of each
-        group's first slot only.
+        a multiple of it. With G > 1 the buffer keeps, and minibatches carry, one ``"state"`` image per group
+        (``add`` takes them so: ``n_envs // G`` images, of the shape ``observation_space["state"]`` gives).
     """
 
     def __init__(
@@ -89,12 +89,12 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
 
     def add(self, obs, action, reward, episode_start, value, log_prob, value_norm=None) -> None:  # type: ignore[override]
         """SB3's ``add`` for these spaces (Box observations, Discrete actions), writing into the arrays without
-        its intermediate copies; the leader keys from each group's first slot."""
+        its intermediate copies; the leader keys (``"state"`` with G > 1) one per group."""
         pos = self.pos
         if value_norm is not None:
             self.values_norm[pos] = value_norm.detach().cpu().numpy().reshape(self.n_envs)
         for key, store in self.observations.items():
-            store[pos] = obs[key][:: self.group_size] if key in self.leader_keys else obs[key]
+            store[pos] = obs[key]
         self.actions[pos] = action.reshape(self.n_envs, self.action_dim)
         self.rewards[pos] = reward
         self.episode_starts[pos] = episode_start

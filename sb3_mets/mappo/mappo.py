@@ -19,6 +19,8 @@ zeroed at episode starts, stored at every chunk start, and training unrolls chun
 
 from __future__ import annotations
 
+import functools
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -39,6 +41,13 @@ from sb3_mets.mappo.policies import MAPPOPolicy
 __all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO"]
 
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
+
+
+@functools.cache
+def _critic_thread() -> ThreadPoolExecutor:
+    """One worker thread, on one torch thread, shared by the models of this process (not a model attribute:
+    nothing to exclude from saving or copying)."""
+    return ThreadPoolExecutor(1, thread_name_prefix="mappo-critic-update", initializer=th.set_num_threads, initargs=(1,))
 
 
 class MAPPO(METSModelMixin, OnPolicyAlgorithm):
@@ -64,6 +73,12 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     :param noisy_rollouts: keep the critic's NoisyNet noise on while collecting rollouts (it is always on in
         training updates and off for deterministic prediction)
     :param target_kl: stop an epoch early when the approximate KL exceeds this (None: never)
+    :param parallel_updates: on each minibatch, run the critic's update in a second thread beside the
+        actor's (they share no parameters), each on one torch thread, when torch has 2+ threads and there
+        is no ``target_kl``. None (default): for a feed-forward critic only, where it cuts ``mappo``'s
+        update time by ≈ 13% on 2 cores; a recurrent critic (STEE) costs several times the actor, and on one
+        thread it loses more than the overlap gains (docs/PERFORMANCE.md). The same seed gives the same run
+        either way, though not the same bits as the other setting (a matrix product on 1 thread vs 2).
     :param n_agents: UAVs per env copy (consecutive VecEnv slots); None: read from the METS env's config.
         A team critic (``policy_kwargs={"team_critic": True}``, the default) runs once per copy.
     """
@@ -95,6 +110,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         chunk_length: int = 10,
         noisy_rollouts: bool = True,
         target_kl: float | None = None,
+        parallel_updates: bool | None = None,
         n_agents: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -137,6 +153,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self.chunk_length = chunk_length
         self.noisy_rollouts = noisy_rollouts
         self.target_kl = target_kl
+        self.parallel_updates = parallel_updates
         self._bind_mets_env(n_agents)
         self._check_values()
         if _init_setup_model:
@@ -150,6 +167,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             problems.append(f"batch_size={self.batch_size} must be >= 1 or None")
         if self.n_epochs < 1:
             problems.append(f"n_epochs={self.n_epochs} must be >= 1")
+        if self.parallel_updates not in (None, True, False):
+            problems.append(f"parallel_updates={self.parallel_updates!r} must be True, False or None (automatic)")
         if problems:
             raise ValueError(f"{type(self).__name__}: " + "; ".join(problems) + ".")
         if self.env is not None:
@@ -188,9 +207,12 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             self.critic_group = self.n_agents
         else:
             self.critic_group = 1
+        # the buffer keeps the critic's input (the team's image, once per copy): computed in the rollout, not
+        # again in every epoch, and a sixth smaller than the agent-specific image
+        buffer_space = spaces.Dict({**self.observation_space.spaces, "state": self.policy.critic_input_space})
         self.rollout_buffer = ChunkedDictRolloutBuffer(
             self.n_steps,
-            self.observation_space,  # type: ignore[arg-type]
+            buffer_space,
             self.action_space,
             device=self.device,
             gamma=self.gamma,
@@ -216,19 +238,25 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         return ["policy", "policy.actor_optimizer", "policy.critic_optimizer"], []
 
     # ------------------------------------------------------------------ rollouts
-    def _group_values(self, state_obs: th.Tensor, episode_starts, advance: bool) -> th.Tensor:
-        """Normalized values of every slot: the critic runs once per slot group (a copy's UAVs with a team
-        critic) on the group's first slot, from the carried state, which it advances when ``advance``."""
+    def _group_values(self, critic_in: th.Tensor, episode_starts, advance: bool) -> th.Tensor:
+        """Normalized values of every slot from the critics' inputs (``_critic_inputs``): the critic runs once
+        per slot group (a copy's UAVs with a team critic), from the carried state, which it advances when
+        ``advance``."""
         G = self.critic_group
         starts = (  # only a recurrent critic reads them
             th.as_tensor(np.asarray(episode_starts)[::G], dtype=th.float32, device=self.device)
             if self.recurrent_critic
             else None
         )
-        values_norm, new_state = self.policy.critic_values(state_obs[::G], self._critic_state, starts)
+        values_norm, new_state = self.policy.critic_values_of_input(critic_in, self._critic_state, starts)
         if advance:
             self._critic_state = new_state
         return values_norm.repeat_interleave(G)
+
+    def _critic_inputs(self, state_obs: th.Tensor) -> th.Tensor:
+        """The critics' inputs from the VecEnv's state images: each slot group's first slot, through
+        ``critic_input``."""
+        return self.policy.critic_input(state_obs[:: self.critic_group])
 
     def _denormalizer(self):
         """Normalized values -> values, with the value statistics of now (they change in ``train`` only)."""
@@ -253,7 +281,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             with th.inference_mode():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
                 actions, log_probs = self.policy(obs_tensor)
-                values_norm = self._group_values(obs_tensor["state"], self._last_episode_starts, advance=True)
+                critic_in = self._critic_inputs(obs_tensor["state"])
+                values_norm = self._group_values(critic_in, self._last_episode_starts, advance=True)
                 values = denormalize(values_norm)
             actions = actions.cpu().numpy()
             new_obs, rewards, dones, infos = env.step(actions)
@@ -285,7 +314,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
                     rewards[i : i + G] += self.gamma * v_term[j]
 
             rollout_buffer.add(
-                self._last_obs,
+                {**self._last_obs, "state": critic_in.cpu().numpy()},
                 actions.reshape(-1, 1),
                 rewards,
                 self._last_episode_starts,
@@ -297,7 +326,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             self._last_episode_starts = dones
 
         with th.inference_mode():  # value of the last state, without advancing the carried critic state
-            v_norm = self._group_values(obs_as_tensor(new_obs, self.device)["state"], dones, advance=False)
+            critic_in = self._critic_inputs(obs_as_tensor(new_obs["state"], self.device))
+            v_norm = self._group_values(critic_in, dones, advance=False)
         rollout_buffer.compute_returns_and_advantage(last_values=denormalize(v_norm), dones=dones)
         callback.update_locals(locals())
         callback.on_rollout_end()
@@ -315,6 +345,64 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     def _huber(self, error: th.Tensor) -> th.Tensor:
         return F.huber_loss(error, th.zeros_like(error), reduction="none", delta=self.huber_delta)
 
+    def _actor_update(self, batch, clip_range: float) -> tuple[float, float, float, float]:
+        """One step of the actor on a minibatch: the clipped surrogate (Eq. 17) with an entropy bonus.
+        Returns (policy loss, entropy loss, clip fraction, approximate KL)."""
+        obs = batch.observations
+        flat_obs = obs["obs"].flatten(0, 2)
+        actions = batch.actions.long().flatten()
+        log_prob, entropy = self.policy.evaluate_actions(flat_obs, actions)
+        old_log_prob = batch.old_log_prob.flatten()
+        advantages = batch.advantages.flatten()
+        log_ratio = log_prob - old_log_prob
+        ratio = th.exp(log_ratio)
+        policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
+        entropy_loss = -entropy.mean()
+        with th.no_grad():
+            approx_kl = th.mean((ratio - 1) - log_ratio).item()
+            clip_fraction = th.mean((th.abs(ratio - 1) > clip_range).float()).item()
+        if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:
+            return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl  # no step: training stops
+        self.policy.actor_optimizer.zero_grad()
+        (policy_loss + self.ent_coef * entropy_loss).backward()
+        th.nn.utils.clip_grad_norm_(self.policy.actor_parameters, self.max_grad_norm)
+        self.policy.actor_optimizer.step()
+        return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl
+
+    def _critic_update(self, batch, clip_range_vf: float | None) -> float:
+        """One step of the critic on a minibatch: Huber loss on normalized returns, clipped in the max form
+        (Eq. 20); one critic per slot group, on its first slot's state, returns and old values (T, N)."""
+        obs = batch.observations
+        value_norm = self.policy.value_norm
+        values_norm, _ = self.policy.critic_values_of_input(
+            obs["state"][:, :, 0], batch.critic_states, batch.episode_starts[:, :, 0]
+        )
+        values_norm = values_norm.flatten()
+        returns = batch.returns[:, :, 0].flatten()
+        if self.use_value_norm:
+            value_norm.update(returns)
+            returns = value_norm.normalize(returns)
+        loss_unclipped = self._huber(returns - values_norm)
+        if clip_range_vf is not None:
+            old = batch.old_values_norm[:, :, 0].flatten()
+            clipped = old + th.clamp(values_norm - old, -clip_range_vf, clip_range_vf)
+            value_loss = th.max(loss_unclipped, self._huber(returns - clipped)).mean()
+        else:
+            value_loss = loss_unclipped.mean()
+        self.policy.critic_optimizer.zero_grad()
+        (self.vf_coef * value_loss).backward()
+        th.nn.utils.clip_grad_norm_(self.policy.critic_parameters, self.max_grad_norm)
+        self.policy.critic_optimizer.step()
+        return value_loss.item()
+
+    def _update_pool(self):
+        """The thread for the critic's updates when they run beside the actor's (see ``parallel_updates``),
+        else None."""
+        wanted = not self.recurrent_critic if self.parallel_updates is None else self.parallel_updates
+        if not wanted or self.target_kl is not None or th.get_num_threads() < 2:
+            return None
+        return _critic_thread()
+
     def train(self) -> None:
         self.policy.set_training_mode(True)
         self._update_learning_rate(None)
@@ -326,62 +414,33 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
 
         pg_losses, value_losses, entropy_losses, clip_fractions, approx_kls = [], [], [], [], []
         continue_training = True
-        for _epoch in range(self.n_epochs):
-            for batch in buffer.get_chunks(self.batch_size, chunked=self.recurrent_critic):
-                self.policy.reset_noise()
-                obs = batch.observations
-                # ---- actor: clipped surrogate (Eq. 17) with entropy bonus
-                flat_obs = obs["obs"].flatten(0, 2)
-                actions = batch.actions.long().flatten()
-                log_prob, entropy = self.policy.evaluate_actions(flat_obs, actions)
-                old_log_prob = batch.old_log_prob.flatten()
-                advantages = batch.advantages.flatten()
-                log_ratio = log_prob - old_log_prob
-                ratio = th.exp(log_ratio)
-                policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
-                entropy_loss = -entropy.mean()
-                with th.no_grad():
-                    approx_kl = th.mean((ratio - 1) - log_ratio).item()
-                approx_kls.append(approx_kl)
-                if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:
-                    continue_training = False
-                    if self.verbose >= 1:
-                        print(f"Early stopping at epoch {_epoch} because of reaching max kl: {approx_kl:.2f}")
+        pool = self._update_pool()
+        n_threads = th.get_num_threads()
+        if pool:  # one thread each: the actor's here, the critic's in the pool (2 each would oversubscribe)
+            th.set_num_threads(1)
+        try:
+            for _epoch in range(self.n_epochs):
+                for batch in buffer.get_chunks(self.batch_size, chunked=self.recurrent_critic):
+                    self.policy.reset_noise()
+                    # the critic's update reads nothing the actor's changes: on 2+ cores it runs beside it
+                    critic_done = pool.submit(self._critic_update, batch, clip_range_vf) if pool else None
+                    policy_loss, entropy_loss, clip_fraction, approx_kl = self._actor_update(batch, clip_range)
+                    approx_kls.append(approx_kl)
+                    if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:  # (no pool with a target_kl)
+                        continue_training = False
+                        if self.verbose >= 1:
+                            print(f"Early stopping at epoch {_epoch} because of reaching max kl: {approx_kl:.2f}")
+                        break
+                    value_loss = critic_done.result() if critic_done else self._critic_update(batch, clip_range_vf)
+                    pg_losses.append(policy_loss)
+                    value_losses.append(value_loss)
+                    entropy_losses.append(entropy_loss)
+                    clip_fractions.append(clip_fraction)
+                self._n_updates += 1
+                if not continue_training:
                     break
-                self.policy.actor_optimizer.zero_grad()
-                (policy_loss + self.ent_coef * entropy_loss).backward()
-                th.nn.utils.clip_grad_norm_(self.policy.actor_parameters, self.max_grad_norm)
-                self.policy.actor_optimizer.step()
-
-                # ---- critic: Huber loss on normalized returns, clipped in the max form (Eq. 20)
-                # one critic per slot group: its first slot's state, returns and old values (T, N)
-                values_norm, _ = self.policy.critic_values(
-                    obs["state"][:, :, 0], batch.critic_states, batch.episode_starts[:, :, 0]
-                )
-                values_norm = values_norm.flatten()
-                returns = batch.returns[:, :, 0].flatten()
-                if self.use_value_norm:
-                    value_norm.update(returns)
-                    returns = value_norm.normalize(returns)
-                loss_unclipped = self._huber(returns - values_norm)
-                if clip_range_vf is not None:
-                    old = batch.old_values_norm[:, :, 0].flatten()
-                    clipped = old + th.clamp(values_norm - old, -clip_range_vf, clip_range_vf)
-                    value_loss = th.max(loss_unclipped, self._huber(returns - clipped)).mean()
-                else:
-                    value_loss = loss_unclipped.mean()
-                self.policy.critic_optimizer.zero_grad()
-                (self.vf_coef * value_loss).backward()
-                th.nn.utils.clip_grad_norm_(self.policy.critic_parameters, self.max_grad_norm)
-                self.policy.critic_optimizer.step()
-
-                pg_losses.append(policy_loss.item())
-                value_losses.append(value_loss.item())
-                entropy_losses.append(entropy_loss.item())
-                clip_fractions.append(th.mean((th.abs(ratio - 1) > clip_range).float()).item())
-            self._n_updates += 1
-            if not continue_training:
-                break
+        finally:
+            th.set_num_threads(n_threads)
 
         explained_var = explained_variance(buffer.values.flatten(), buffer.returns.flatten())
         mean, var = value_norm.mean_var()

@@ -128,6 +128,8 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         if self.team_critic:  # "this UAV" + "other UAVs" -> "UAVs" (see critic_input)
             c, h, w = state_space.shape
             state_space = spaces.Box(0.0, 1.0, (c - 1, h, w), dtype=np.float32)
+        #: what the critic reads (see critic_input); the rollout buffer keeps these images
+        self.critic_input_space = state_space
         self.critic_extractor = self.critic_extractor_class(state_space, **self.critic_extractor_kwargs)
         self.value_net = nn.Linear(self.critic_extractor.features_dim, 1)
         self.value_norm = ValueNorm()
@@ -219,10 +221,15 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         critic, planes 3 ("this UAV") and 4 ("the other UAVs", SPEC §3) merged into one "UAVs" plane."""
         return team_state(state_obs) if self.team_critic else state_obs.float()
 
-    def critic_values(self, state_obs: th.Tensor, critic_state: th.Tensor | None, episode_starts: th.Tensor):
+    def critic_values(self, state_obs: th.Tensor, critic_state: th.Tensor | None, episode_starts: th.Tensor | None):
         """Normalized values V(s) for (N, C, H, W) or a sequence (T, N, C, H, W) of agent-specific state images
-        (one per critic: with a team critic, one UAV's image per env copy); returns (values, new state)."""
-        features, new_state = self.critic_extractor(self.critic_input(state_obs), critic_state, episode_starts)
+        (one per critic: with a team critic, one UAV's image per env copy); returns (values, new state).
+        ``episode_starts`` may be None for a feed-forward critic."""
+        return self.critic_values_of_input(self.critic_input(state_obs), critic_state, episode_starts)
+
+    def critic_values_of_input(self, critic_in: th.Tensor, critic_state: th.Tensor | None, episode_starts):
+        """``critic_values`` from images already through :meth:`critic_input` (what the rollout buffer keeps)."""
+        features, new_state = self.critic_extractor(critic_in, critic_state, episode_starts)
         return run_layers(self.value_net, features).squeeze(-1), new_state
 
     def reset_noise(self, n_envs: int = 1) -> None:
