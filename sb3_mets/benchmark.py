@@ -219,7 +219,20 @@ def bench_train(
     """Agent-steps/s of ``learn()`` with the default zoo config: ``rollouts`` rollouts per repeat (on-policy), or
     as many agent-steps of learning after a short warm-up that fills the replay (off-policy: the random
     warm-up steps of ``learning_starts`` are not timed). ``parts``, when given, receives per timed run
-    ``(seconds, seconds in the VecEnv's step)``: what the env costs against the learner."""
+    ``(seconds, seconds in the VecEnv's step)``: what the env costs against the learner. One untimed run
+    first warms up."""
+    rates = []
+    for r in range(repeats + 1):
+        rate, seconds, env_seconds = _train_run(algo, r, rollouts, vec_env)
+        if r:
+            rates.append(rate)
+            if parts is not None:
+                parts.append((seconds, env_seconds))
+    return statistics.median(rates), rates
+
+
+def _train_run(algo: str, seed: int, rollouts: int, vec_env: str) -> tuple[float, float, float]:
+    """One timed ``learn()`` (see ``bench_train``): (agent-steps/s, seconds, seconds in the VecEnv's step)."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import make_vec_env
 
@@ -230,24 +243,18 @@ def bench_train(
     off_policy = "learning_starts" in hp
     if off_policy:
         hp["learning_starts"] = 100 * n_envs * 3  # 100 VecEnv steps of warm-up (3 UAVs)
-    rates = []
-    for r in range(repeats + 1):  # the first run warms up
-        venv = make_vec_env(n_envs, seed=r, vec_env=vec_env, **env_kwargs)
-        model = ALGOS[algo](policy, venv, seed=r, **hp)
-        steps = rollouts * 200 * venv.num_envs if off_policy else rollouts * model.n_steps * venv.num_envs
-        if off_policy:
-            model.learn(hp["learning_starts"])
-        start = model.num_timesteps
-        env_seconds = _time_env_steps(model.env)
-        t0 = time.perf_counter()
-        model.learn(steps, reset_num_timesteps=not off_policy)
-        dt = time.perf_counter() - t0
-        venv.close()
-        if r:
-            rates.append((model.num_timesteps - start) / dt)
-            if parts is not None:
-                parts.append((dt, env_seconds[0]))
-    return statistics.median(rates), rates
+    venv = make_vec_env(n_envs, seed=seed, vec_env=vec_env, **env_kwargs)
+    model = ALGOS[algo](policy, venv, seed=seed, **hp)
+    steps = rollouts * 200 * venv.num_envs if off_policy else rollouts * model.n_steps * venv.num_envs
+    if off_policy:
+        model.learn(hp["learning_starts"])
+    start = model.num_timesteps
+    env_seconds = _time_env_steps(model.env)
+    t0 = time.perf_counter()
+    model.learn(steps, reset_num_timesteps=not off_policy)
+    dt = time.perf_counter() - t0
+    venv.close()
+    return (model.num_timesteps - start) / dt, dt, env_seconds[0]
 
 
 def _time_env_steps(venv) -> list[float]:
@@ -267,19 +274,28 @@ def _time_env_steps(venv) -> list[float]:
 
 
 def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("mappo", "ets_mappo")) -> list[dict]:
+    """Each algorithm with the SuperSuit and the native VecEnv, their runs alternating (a warm-up run of each,
+    then one timed run of each per repeat), so that a drift of the machine's speed during the benchmark
+    touches both alike; the ratio is also given per pair of neighbouring runs."""
     rows = []
+    kinds = ("supersuit", "native")
     for algo in algos:
-        for kind in ("supersuit", "native"):
-            parts: list[tuple[float, float]] = []
-            median, rates = bench_train(algo, repeats, vec_env=kind, parts=parts)
-            copies = _zoo_hyperparams(algo).get("n_envs", 1)
-            total, env = (statistics.median(p[i] for p in parts) for i in (0, 1))
+        runs: dict[str, list[tuple[float, float, float]]] = {kind: [] for kind in kinds}
+        for r in range(repeats + 1):
+            for kind in kinds:
+                run = _train_run(algo, r, 2, kind)
+                if r:
+                    runs[kind].append(run)
+        copies = _zoo_hyperparams(algo).get("n_envs", 1)
+        for kind in kinds:
+            rates = [run[0] for run in runs[kind]]
+            total, env = (statistics.median(run[i] for run in runs[kind]) for i in (1, 2))
             rows.append(
                 {
                     "benchmark": "train",
                     "path": f"{algo}/{kind}",
                     "copies": copies,
-                    "agent_steps_per_s": median,
+                    "agent_steps_per_s": statistics.median(rates),
                     "repeats": rates,
                     "seconds": total,
                     "env_seconds": env,
@@ -291,10 +307,13 @@ def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=(
                 f"the learner (acting, buffer, updates) {total - env:.2f} s"
             )
         ss, nat = rows[-2], rows[-1]
+        pairs = sorted(n / s for n, s in zip(nat["repeats"], ss["repeats"]))
+        nat["speedup_pairs"] = pairs
         learner = nat["seconds"] - nat["env_seconds"]
         print(
-            f"  {algo}: native / supersuit {nat['agent_steps_per_s'] / ss['agent_steps_per_s']:.2f}x; with a native env "
-            f"that cost nothing at most {ss['seconds'] / learner:.2f}x (Amdahl: the learner's share bounds it)"
+            f"  {algo}: native / supersuit {nat['agent_steps_per_s'] / ss['agent_steps_per_s']:.2f}x (per pair of "
+            f"neighbouring runs: median {statistics.median(pairs):.2f}x, {pairs[0]:.2f}-{pairs[-1]:.2f}x); with a native "
+            f"env that cost nothing at most {ss['seconds'] / learner:.2f}x (Amdahl: the learner's share bounds it)"
         )
     return rows
 

@@ -88,6 +88,26 @@ def test_benchmark_train_and_latency_functions(tmp_path):
     assert 0 < seconds < 0.5
 
 
+def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatch, capsys):
+    """A drift of the machine's speed must touch both VecEnvs alike: their runs alternate, and the ratio is also
+    taken per pair of neighbouring runs."""
+    import sb3_mets.benchmark as bench
+
+    calls = []
+
+    def fake_run(algo, seed, rollouts, kind):
+        calls.append((seed, kind))
+        rate = (2000.0 if kind == "native" else 1000.0) * (1 + seed)  # the machine speeds up over time
+        return rate, 9600 / rate, 0.1
+
+    monkeypatch.setattr(bench, "_train_run", fake_run)
+    rows = bench.run_train_benchmarks({}, 1.0, 3, algos=("mappo",))
+    assert calls == [(r, kind) for r in range(4) for kind in ("supersuit", "native")]  # warm-ups first
+    ss, nat = rows
+    assert ss["repeats"] == [2000.0, 3000.0, 4000.0] and nat["speedup_pairs"] == [2.0, 2.0, 2.0]
+    assert "per pair of neighbouring runs: median 2.00x, 2.00-2.00x" in capsys.readouterr().out
+
+
 def test_benchmark_rejects_unknown_algo():
     proc = _run("sb3_mets.benchmark", "train", "--algo", "dqn")
     assert proc.returncode == 2 and "--algo 'dqn' is unknown" in proc.stderr
