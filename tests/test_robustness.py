@@ -19,6 +19,13 @@ TINY_MAPPO = ["-params", "n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1
 TINY_QMIX = ["-params", "n_envs:2", "learning_starts:300", "buffer_size:2000", "batch_size:32"]
 
 
+def _default_sigint():
+    # A command started in the background by a non-interactive shell (`nohup pytest ... &`) inherits SIGINT
+    # ignored, and so would the training started here (an ignored signal stays ignored across exec): give it
+    # Ctrl-C's default, as in a terminal, whatever the test runner was started with.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _train(*args, cwd, **kw):
     return subprocess.Popen(
         [sys.executable, "-m", "sb3_mets.train", *args],
@@ -26,6 +33,7 @@ def _train(*args, cwd, **kw):
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_default_sigint,
         **kw,
     )
 
