@@ -19,7 +19,7 @@ zeroed at episode starts, stored at every chunk start, and training unrolls chun
 
 from __future__ import annotations
 
-import functools
+import os
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar, TypeVar
 
@@ -43,11 +43,19 @@ __all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO"]
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
 
-@functools.cache
+_CRITIC_THREADS: dict[int, ThreadPoolExecutor] = {}
+
+
 def _critic_thread() -> ThreadPoolExecutor:
     """One worker thread, on one torch thread, shared by the models of this process (not a model attribute:
-    nothing to exclude from saving or copying)."""
-    return ThreadPoolExecutor(1, thread_name_prefix="mappo-critic-update", initializer=th.set_num_threads, initargs=(1,))
+    nothing to exclude from saving or copying). Keyed by process id: a forked child has no copy of the
+    parent's thread, and gets its own."""
+    pid = os.getpid()
+    if pid not in _CRITIC_THREADS:
+        _CRITIC_THREADS[pid] = ThreadPoolExecutor(
+            1, thread_name_prefix="mappo-critic-update", initializer=th.set_num_threads, initargs=(1,)
+        )
+    return _CRITIC_THREADS[pid]
 
 
 class MAPPO(METSModelMixin, OnPolicyAlgorithm):
