@@ -221,14 +221,25 @@ def bench_train(
     warm-up steps of ``learning_starts`` are not timed). ``parts``, when given, receives per timed run
     ``(seconds, seconds in the VecEnv's step)``: what the env costs against the learner. One untimed run
     first warms up."""
-    rates = []
-    for r in range(repeats + 1):
-        rate, seconds, env_seconds = _train_run(algo, r, rollouts, vec_env)
-        if r:
-            rates.append(rate)
-            if parts is not None:
-                parts.append((seconds, env_seconds))
+    runs = _alternating_train_runs(algo, repeats, rollouts, (vec_env,))[vec_env]
+    if parts is not None:
+        parts.extend((seconds, env_seconds) for _, seconds, env_seconds in runs)
+    rates = [run[0] for run in runs]
     return statistics.median(rates), rates
+
+
+def _alternating_train_runs(
+    algo: str, repeats: int, rollouts: int, kinds: tuple[str, ...]
+) -> dict[str, list[tuple[float, float, float]]]:
+    """``_train_run`` for each VecEnv kind in turn: a warm-up run of each (untimed), then ``repeats`` rounds of
+    one run of each, so that a drift of the machine's speed touches every kind alike."""
+    runs: dict[str, list[tuple[float, float, float]]] = {kind: [] for kind in kinds}
+    for r in range(repeats + 1):
+        for kind in kinds:
+            run = _train_run(algo, r, rollouts, kind)
+            if r:
+                runs[kind].append(run)
+    return runs
 
 
 def _train_run(algo: str, seed: int, rollouts: int, vec_env: str) -> tuple[float, float, float]:
@@ -280,12 +291,7 @@ def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=(
     rows = []
     kinds = ("supersuit", "native")
     for algo in algos:
-        runs: dict[str, list[tuple[float, float, float]]] = {kind: [] for kind in kinds}
-        for r in range(repeats + 1):
-            for kind in kinds:
-                run = _train_run(algo, r, 2, kind)
-                if r:
-                    runs[kind].append(run)
+        runs = _alternating_train_runs(algo, repeats, 2, kinds)
         copies = _zoo_hyperparams(algo).get("n_envs", 1)
         for kind in kinds:
             rates = [run[0] for run in runs[kind]]

@@ -30,13 +30,11 @@ def run_layers(layers, x: th.Tensor) -> th.Tensor:
     third of the MLP actor's and critic's time there. Forward hooks on those layers are not run in that
     mode. Elsewhere (training, with autograd) it calls the modules.
     """
-    if not th.is_inference_mode_enabled():
-        if type(layers) is tuple:
-            for layer in layers:
-                x = layer(x)
-            return x
-        return layers(x)
-    return _run_functional(layers, x)
+    if th.is_inference_mode_enabled():
+        return _run_functional(layers, x)
+    for layer in layers if type(layers) is tuple else (layers,):
+        x = layer(x)
+    return x
 
 
 def _run_functional(layers, x: th.Tensor) -> th.Tensor:

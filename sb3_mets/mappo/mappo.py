@@ -369,13 +369,16 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         with th.no_grad():
             approx_kl = th.mean((ratio - 1) - log_ratio).item()
             clip_fraction = th.mean((th.abs(ratio - 1) > clip_range).float()).item()
-        if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:
-            return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl  # no step: training stops
-        self.policy.actor_optimizer.zero_grad()
-        (policy_loss + self.ent_coef * entropy_loss).backward()
-        th.nn.utils.clip_grad_norm_(self.policy.actor_parameters, self.max_grad_norm)
-        self.policy.actor_optimizer.step()
+        if not self._kl_stops(approx_kl):  # (no step when training stops here)
+            self.policy.actor_optimizer.zero_grad()
+            (policy_loss + self.ent_coef * entropy_loss).backward()
+            th.nn.utils.clip_grad_norm_(self.policy.actor_parameters, self.max_grad_norm)
+            self.policy.actor_optimizer.step()
         return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl
+
+    def _kl_stops(self, approx_kl: float) -> bool:
+        """Whether the approximate KL of a minibatch ends this rollout's training (``target_kl``)."""
+        return self.target_kl is not None and approx_kl > 1.5 * self.target_kl
 
     def _critic_update(self, batch, clip_range_vf: float | None) -> float:
         """One step of the critic on a minibatch: Huber loss on normalized returns, clipped in the max form
@@ -434,7 +437,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
                     critic_done = pool.submit(self._critic_update, batch, clip_range_vf) if pool else None
                     policy_loss, entropy_loss, clip_fraction, approx_kl = self._actor_update(batch, clip_range)
                     approx_kls.append(approx_kl)
-                    if self.target_kl is not None and approx_kl > 1.5 * self.target_kl:  # (no pool with a target_kl)
+                    if self._kl_stops(approx_kl):  # (no pool with a target_kl)
                         continue_training = False
                         if self.verbose >= 1:
                             print(f"Early stopping at epoch {_epoch} because of reaching max kl: {approx_kl:.2f}")
