@@ -9,12 +9,12 @@ import sys
 import numpy as np
 from PIL import Image
 
-from sb3_mets.envs import mets_v0
+from sb3_mets.envs import mets_v1
 from sb3_mets.mappo import ETSMAPPO
 
 model = ETSMAPPO.load(sys.argv[1], device="cpu")
 out = sys.argv[2] if len(sys.argv) > 2 else "flight.gif"
-env = mets_v0.parallel_env(render_mode="rgb_array", **model.env_config)  # the scenario saved with the model
+env = mets_v1.parallel_env(render_mode="rgb_array", **model.env_config)  # the scenario saved with the model
 obs, _ = env.reset(seed=7)
 frames = [env.render()]
 while env.agents:

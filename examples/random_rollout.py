@@ -1,10 +1,10 @@
-"""One random episode on METS-v0 with the PettingZoo API; prints the metrics, saves a picture."""
+"""One random episode on METS-v1 with the PettingZoo API; prints the metrics, saves a picture."""
 
 import matplotlib.image
 
-from sb3_mets.envs import mets_v0
+from sb3_mets.envs import mets_v1
 
-env = mets_v0.parallel_env(render_mode="rgb_array")
+env = mets_v1.parallel_env(render_mode="rgb_array")
 obs, infos = env.reset(seed=42)
 while env.agents:
     actions = {agent: env.action_space(agent).sample() for agent in env.agents}

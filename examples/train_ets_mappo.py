@@ -8,7 +8,7 @@ from sb3_mets.mappo import ETSMAPPO
 venv = make_vec_env(8, seed=1, obs_type="dict", gcla=True, agent_id=True)  # 8 copies x 3 UAVs
 model = ETSMAPPO("MAPPOPolicy", venv, batch_size=1200, seed=1, verbose=1)
 model.learn(150_000, callback=METSMetricsCallback(n_uavs=3))  # agent-steps: 50,000 env steps
-model.save("ets_mappo_metsv0.zip")
+model.save("ets_mappo_metsv1.zip")
 
 eval_env = make_vec_env(1, obs_type="dict", gcla=True, agent_id=True)
 episodes = evaluate_team(model, eval_env, n_episodes=10, n_agents=3, seed=1000)

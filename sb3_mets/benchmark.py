@@ -1,6 +1,6 @@
 """Benchmarks: ``python -m sb3_mets.benchmark env|train|latency|all [--json out.json]``.
 
-``env``: agent-steps per second of random rollouts on the default METS-v0 scenario, for the PettingZoo env
+``env``: agent-steps per second of random rollouts on the default METS-v1 scenario, for the PettingZoo env
 alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64, 256 copies), with the
 native VecEnv's resident memory at 256 copies (1 core).
 ``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
@@ -71,9 +71,9 @@ def _median_rate(run_once: Callable[[], tuple[int, float]], repeats: int) -> tup
 
 
 def bench_pettingzoo(env_kwargs: dict, seconds: float, repeats: int, seed: int = 0) -> tuple[float, list[float]]:
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
-    env = mets_v0.parallel_env(**env_kwargs)
+    env = mets_v1.parallel_env(**env_kwargs)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     agents = env.possible_agents
@@ -205,7 +205,7 @@ def _zoo_hyperparams(algo: str) -> dict[str, Any]:
     from sb3_mets.exp_manager import default_config_path
 
     with open(default_config_path(algo)) as f:
-        hp = dict(yaml.safe_load(f)["METS-v0"])
+        hp = dict(yaml.safe_load(f)["METS-v1"])
     for key in ("n_timesteps",):
         hp.pop(key, None)
     if isinstance(hp.get("policy_kwargs"), str):
@@ -490,7 +490,7 @@ def main(argv: list[str] | None = None) -> int:
     info = machine_info()
     print(f"machine: {info['cpu_count']} cores ({info['processor']})")
     print("versions: " + ", ".join(f"{k} {v}" for k, v in info.items() if k not in ("cpu_count", "processor")))
-    print(f"scenario: METS-v0 {args.env_kwargs or '(defaults)'}; median of {args.repeats} runs\n")
+    print(f"scenario: METS-v1 {args.env_kwargs or '(defaults)'}; median of {args.repeats} runs\n")
     rows: list[dict[str, Any]] = []
     pins = {}
     for name, bench in BENCHMARKS.items():

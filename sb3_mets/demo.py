@@ -1,4 +1,4 @@
-"""The demo job: a planner's rollouts on METS-v0, the episode metrics of SPEC §4, and a picture.
+"""The demo job: a planner's rollouts on METS-v1, the episode metrics of SPEC §4, and a picture.
 
     python -m sb3_mets.demo --policy greedy_entropy --episodes 5 --seed 1 --out demo_output
 
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, CLIError) as err:  # an invalid scenario value: the config names it
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(f"{args.policy} on METS-v0 over {args.episodes} episodes from seed {args.seed}:")
+    print(f"{args.policy} on METS-v1 over {args.episodes} episodes from seed {args.seed}:")
     print("\n".join(report_lines(results)))
     with open(os.path.join(args.out, "metrics.csv"), "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=["episode", *METRIC_KEYS])

@@ -1,10 +1,10 @@
-"""Fly a saved policy (or a planner) on METS-v0: episode metrics, and an animated GIF.
+"""Fly a saved policy (or a planner) on METS-v1: episode metrics, and an animated GIF.
 
     python -m sb3_mets.enjoy --algo ets_mappo -f logs [--exp-id N] [--load-best] [--episodes 5] [--seed 0]
     python -m sb3_mets.enjoy --algo mappo --model path/to/model.zip --gif flight.gif
     python -m sb3_mets.enjoy --algo greedy_entropy --no-render --episodes 20
 
-The scenario is the run's (from ``METS-v0/config.yml`` beside the model) updated by ``--env-kwargs``.
+The scenario is the run's (from ``METS-v1/config.yml`` beside the model) updated by ``--env-kwargs``.
 Episode i is seeded ``seed + i``. Loading a ``.zip`` unpickles code: load only models you trust.
 """
 
@@ -44,6 +44,10 @@ def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], s
     except (ValueError, KeyError, RuntimeError, EOFError, OSError) as err:
         import zipfile
 
+        from sb3_mets.envs.registration import EnvVersionError
+
+        if isinstance(err, EnvVersionError):  # a model of a retired env version: the message names it
+            raise CLIError(str(err)) from err
         if isinstance(err, (zipfile.BadZipFile, EOFError, KeyError, OSError)) or "zip" in str(err).lower():
             raise CLIError(f"{model_path} is not a readable {algo} model: {err}") from err
         raise
@@ -76,9 +80,9 @@ def fly(
 ) -> list[dict[str, Any]]:
     """Run ``episodes`` episodes with the PettingZoo env; frames of the first go to ``gif``, its last frame
     to ``picture`` (PNG)."""
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
-    env = mets_v0.parallel_env(render_mode="rgb_array" if gif or picture else None, **env_kwargs)
+    env = mets_v1.parallel_env(render_mode="rgb_array" if gif or picture else None, **env_kwargs)
     results, frames = [], []
     for ep in range(episodes):
         obs, _ = env.reset(seed=seed + ep)
@@ -109,7 +113,7 @@ def fly(
 def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int) -> None:
     """The flags that pick a model (or planner) and the episodes to fly, shared by ``enjoy`` and ``evaluate``."""
     parser.add_argument("--algo", default="ets_mappo", help="algorithm of the model, or a planner")
-    parser.add_argument("--env", default="METS-v0", help="env id")
+    parser.add_argument("--env", default="METS-v1", help="env id")
     parser.add_argument("-f", "--folder", default="logs", help="log folder of the runs")
     parser.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
     parser.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
@@ -124,11 +128,13 @@ def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namesp
     """(policy, env kwargs, model path or None) for parsed :func:`add_policy_arguments` flags; raises CLIError."""
     from sb3_mets.algos import ALGOS, PLANNERS
     from sb3_mets.common.run_files import find_model
+    from sb3_mets.envs.registration import env_id_problem
 
     if args.algo not in ALGOS and args.algo not in PLANNERS:
         raise CLIError(f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")
-    if args.env != "METS-v0":
-        parser.error(f"--env {args.env!r} is unknown; allowed: METS-v0.")
+    problem = env_id_problem(args.env)
+    if problem is not None:
+        parser.error(f"--env {problem}")
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
     model_path = args.model
@@ -154,7 +160,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     source = model_path or "planner"
-    print(f"{args.algo} ({source}) on METS-v0 {env_kwargs}, {args.episodes} episodes from seed {args.seed}:")
+    print(f"{args.algo} ({source}) on METS-v1 {env_kwargs}, {args.episodes} episodes from seed {args.seed}:")
     print("\n".join(report_lines(results)))
     if gif:
         print(f"wrote {gif}")

@@ -1,4 +1,4 @@
-"""Evaluate a saved model (or a planner) on METS-v0: the metrics of the paper's Table 2, as CSV and JSON.
+"""Evaluate a saved model (or a planner) on METS-v1: the metrics of the paper's Table 2, as CSV and JSON.
 
     python -m sb3_mets.evaluate --algo ets_mappo -f logs [--exp-id N | --model path.zip] [--load-best]
         [--episodes 20] [--seed 0] [--env-kwargs max_steps:100 n_targets:15] [--out PREFIX] [--stochastic]
@@ -105,11 +105,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(
-        f"{args.algo} ({model_path or 'planner'}) on METS-v0, {args.episodes} episodes from seed {args.seed}, "
+        f"{args.algo} ({model_path or 'planner'}) on METS-v1, {args.episodes} episodes from seed {args.seed}, "
         f"{'stochastic' if args.stochastic else 'deterministic'}: mean ± std (95% CI half-width of the mean)"
     )
     for row in summary_rows(results):
-        print(f"  {row['metric']:15s} {row['mean']:9.3f} ± {row['std']:7.3f}   (± {row['ci95']:.3f})")
+        print(f"  {row['metric']:19s} {row['mean']:9.3f} ± {row['std']:7.3f}   (± {row['ci95']:.3f})")
     print("wrote " + ", ".join(paths))
     return 0
 

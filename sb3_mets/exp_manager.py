@@ -104,7 +104,7 @@ def default_config_path(algo: str) -> str:
 
 
 class METSExperimentManager(ExperimentManager):
-    """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v0."""
+    """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v1."""
 
     #: the manager made last (the training CLI reads its run folder after training)
     last: METSExperimentManager | None = None
@@ -200,7 +200,7 @@ class METSExperimentManager(ExperimentManager):
             )
 
     def _read_config_file(self) -> Any:
-        """The -conf file: RL Zoo format (env-id keys), or a run's own ``METS-v0/config.yml`` (its hyperparameters,
+        """The -conf file: RL Zoo format (env-id keys), or a run's own ``METS-v1/config.yml`` (its hyperparameters,
         as rl_zoo3 saves them), which is rewritten in Zoo format so that a run can be repeated from its folder."""
         from sb3_mets.common.run_files import read_run_yaml
 

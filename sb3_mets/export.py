@@ -1,6 +1,6 @@
 """Export a trained actor to ONNX, with its observation layout, for deployment without pickle or torch.
 
-    python -m sb3_mets.export --algo ets_mappo --model logs/ets_mappo/METS-v0_1/METS-v0.zip --out actor.onnx
+    python -m sb3_mets.export --algo ets_mappo --model logs/ets_mappo/METS-v1_1/METS-v1.zip --out actor.onnx
     python -m sb3_mets.export --algo qmix -f logs --exp-id 2 --out qmix_actor.onnx
 
 Writes ``actor.onnx`` (the decentralized actor: flat observation (n, obs_size) -> the 9 moves' logits, or
@@ -33,7 +33,7 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
     from sb3_mets.deploy import LAYOUT_FORMAT
     from sb3_mets.envs import METSConfig
     from sb3_mets.envs.core import ACTION_DELTAS, ACTION_NAMES
-    from sb3_mets.heuristics.base import ObservationLayout
+    from sb3_mets.envs.layout import ObservationLayout
     from sb3_mets.version import __version__
 
     policy = model.policy
@@ -66,7 +66,7 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
             {"index": i, "name": n, "dx": int(d[0]), "dy": int(d[1])}
             for i, (n, d) in enumerate(zip(ACTION_NAMES, ACTION_DELTAS))
         ],
-        "observation_layout": ObservationLayout(config).as_dict(),
+        "observation_layout": ObservationLayout.of(config).as_dict(),
         "env_config": config.to_dict(),
     }
     json_path = os.path.splitext(out)[0] + ".json"
@@ -76,10 +76,10 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
 
 def sample_observations(env_kwargs: dict[str, Any], n: int, seed: int = 0) -> np.ndarray:
     """``n`` flat observations of random-policy episodes of the scenario."""
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
     kwargs = {**env_kwargs, "obs_type": "flat"}
-    env = mets_v0.parallel_env(**kwargs)
+    env = mets_v1.parallel_env(**kwargs)
     rng = np.random.default_rng(seed)
     out, episode = [], 0
     obs, _ = env.reset(seed=seed)

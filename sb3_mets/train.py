@@ -1,7 +1,7 @@
 """Train an sb3_mets algorithm the RL-Zoo way.
 
-    python -m sb3_mets.train --algo ets_mappo --env METS-v0 [-n 600000] [--seed 1] [-f logs] [-tb tb_logs]
-        [--eval-freq 25000] [--eval-episodes 20] [--save-freq -1] [-i logs/.../METS-v0.zip]
+    python -m sb3_mets.train --algo ets_mappo --env METS-v1 [-n 600000] [--seed 1] [-f logs] [-tb tb_logs]
+        [--eval-freq 25000] [--eval-episodes 20] [--save-freq -1] [-i logs/.../METS-v1.zip]
         [--env-kwargs max_steps:60] [-params n_epochs:10] [-conf my.yml] [--device cpu] [-P] [--final-eval 20]
 
 Every flag of rl_zoo3's ``train`` works (its parser is used as it is); budgets (``-n``, ``--eval-freq``,
@@ -12,16 +12,16 @@ prints their metrics; ``--resume RUN_FOLDER`` continues an interrupted run (belo
 
 Nothing is lost on an interruption: Ctrl-C (SIGINT) or SIGTERM stops the training, saves the model (and, with
 ``--save-replay-buffer``, an off-policy learner's replay) in the run folder, prints how to resume and exits with
-status 130. ``python -m sb3_mets.train --resume logs/ALGO/METS-v0_N`` then continues it in the same folder,
+status 130. ``python -m sb3_mets.train --resume logs/ALGO/METS-v1_N`` then continues it in the same folder,
 from the saved timestep count (so the learning-rate and exploration schedules go on where they stopped), with
 the run's own ``config.yml`` and ``args.yml``, appending to its ``progress.csv``, ``monitor.csv`` and
 ``evaluations.npz``. (The episodes in flight at the interruption are restarted, and the random streams are new
 ones: a resumed run is not bit-identical to an uninterrupted one.) Models and results are written atomically.
-A run's ``config.yml`` is also a valid ``-conf`` file: ``-conf logs/ALGO/METS-v0_N/METS-v0/config.yml`` repeats
+A run's ``config.yml`` is also a valid ``-conf`` file: ``-conf logs/ALGO/METS-v1_N/METS-v1/config.yml`` repeats
 its hyperparameters.
 
-Runs land in ``logs/ALGO/METS-v0_N/``: the final ``METS-v0.zip``, ``best_model.zip``, ``evaluations.npz``,
-``monitor.csv``, ``progress.csv`` and ``METS-v0/config.yml``, ``args.yml``. Hyperparameters:
+Runs land in ``logs/ALGO/METS-v1_N/``: the final ``METS-v1.zip``, ``best_model.zip``, ``evaluations.npz``,
+``monitor.csv``, ``progress.csv`` and ``METS-v1/config.yml``, ``args.yml``. Hyperparameters:
 ``zoo_configs/ALGO.yml``.
 """
 
@@ -59,15 +59,21 @@ def _resume_arguments(run: str) -> list[str]:
     """The command line that continues run folder ``run``: its args.yml, with its config.yml as -conf."""
     from sb3_mets.common.cli import CLIError
     from sb3_mets.common.run_files import read_run_yaml
+    from sb3_mets.envs.registration import RETIRED_ENV_IDS
 
-    params = os.path.join(run, "METS-v0")
+    for old, new in RETIRED_ENV_IDS.items():
+        if os.path.isdir(os.path.join(run, old)):
+            raise CLIError(
+                f"--resume {run!r}: this run was trained on {old}, whose rules were retired; train a new run on {new}."
+            )
+    params = os.path.join(run, "METS-v1")
     for name in ("args.yml", "config.yml"):
         if not os.path.isfile(os.path.join(params, name)):
             raise CLIError(f"--resume {run!r}: no {name} in {params}; allowed: a run folder made by sb3_mets.train.")
-    if not os.path.isfile(os.path.join(run, "METS-v0.zip")):
-        raise CLIError(f"--resume {run!r}: no saved model METS-v0.zip in it to continue from.")
+    if not os.path.isfile(os.path.join(run, "METS-v1.zip")):
+        raise CLIError(f"--resume {run!r}: no saved model METS-v1.zip in it to continue from.")
     args = read_run_yaml(os.path.join(params, "args.yml"))
-    out = ["--algo", str(args["algo"]), "--env", "METS-v0", "-conf", os.path.join(params, "config.yml")]
+    out = ["--algo", str(args["algo"]), "--env", "METS-v1", "-conf", os.path.join(params, "config.yml")]
     flags = {
         "n_timesteps": "-n",
         "seed": "--seed",
@@ -128,10 +134,11 @@ def main(argv: list[str] | None = None) -> int:
     import rl_zoo3.train as zoo_train
     from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 
-    import sb3_mets  # noqa: F401  (registers METS-v0)
+    import sb3_mets  # noqa: F401  (registers METS-v1)
     from sb3_mets.algos import ALGOS
     from sb3_mets.common.cli import CLIError
     from sb3_mets.envs import VEC_ENV_KINDS
+    from sb3_mets.envs.registration import env_id_problem
     from sb3_mets.exp_manager import METSExperimentManager
     from sb3_mets.hpo import register_with_rl_zoo3
 
@@ -170,9 +177,9 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         env = _flag_value(argv, "--env")
         if env is None:
-            argv = [*argv, "--env", "METS-v0"]
-        elif env != "METS-v0":
-            print(f"error: --env {env!r} is unknown; allowed: METS-v0.", file=sys.stderr)
+            argv = [*argv, "--env", "METS-v1"]
+        elif env_id_problem(env) is not None:
+            print(f"error: --env {env_id_problem(env)}", file=sys.stderr)
             return 2
         trained = _flag_value(argv, "-i", "--trained-agent")
         if trained is not None and not (trained.endswith(".zip") and os.path.isfile(trained)):
@@ -233,7 +240,7 @@ def _final_evaluation(manager, episodes: int) -> None:
     results = fly(policy, env_kwargs, episodes, seed=0)
     print(f"\nfinal evaluation of {path}: {episodes} episodes (seeds 0..{episodes - 1}), deterministic, mean ± std")
     for key, (mean, std) in summarize(results).items():
-        print(f"  {key:15s} {mean:9.3f} ± {std:.3f}")
+        print(f"  {key:19s} {mean:9.3f} ± {std:.3f}")
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ fi
 if [ "$job" = test ]; then "${pip[@]}" -e ".[tests]"; else "${pip[@]}" -e .; fi
 
 case "$job" in
-  train) exec "$py" -m sb3_mets.train --algo ets_mappo --env METS-v0 --final-eval 20 "$@" ;;
+  train) exec "$py" -m sb3_mets.train --algo ets_mappo --env METS-v1 --final-eval 20 "$@" ;;
   demo) exec "$py" -m sb3_mets.demo "$@" ;;
   test) exec "$py" -m pytest -q -n 2 "$@" ;;
   install) echo "installed: $("$py" -c 'import sb3_mets; print("sb3_mets", sb3_mets.__version__)') in $venv" ;;

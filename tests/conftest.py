@@ -8,7 +8,7 @@ import pytest
 
 matplotlib.use("Agg")
 
-from sb3_mets.envs import mets_v0  # noqa: E402
+from sb3_mets.envs import mets_v1  # noqa: E402
 
 
 class FixedDraws:
@@ -38,10 +38,10 @@ def crafted(uavs, targets=(), obstacles=(), **config):
     config.setdefault("n_uavs", len(uavs))
     config.setdefault("n_targets", len(targets))
     config.setdefault("n_obstacles", len(obstacles))
-    env = mets_v0.parallel_env(**config)
+    env = mets_v1.parallel_env(**config)
     env.reset(seed=0)
     draws = FixedDraws()
-    env.core.rngs = [draws]
+    env.core.draws.generators = [draws]
     env.core.place(0, obstacles=list(obstacles), targets=list(targets), uavs=list(uavs))
     return env, draws
 
@@ -50,7 +50,7 @@ def disc_index(env, u: int, cell_xy, at_xy) -> int:
     """Index in the step's draws of the scan by UAV ``u`` (standing at ``at_xy``) of cell ``cell_xy``."""
     core = env.core
     ny = core.ny
-    cells = core._disc_table[at_xy[0] * ny + at_xy[1]]
+    cells = core.geometry.scan_disc[at_xy[0] * ny + at_xy[1]]
     k = int(np.flatnonzero(cells == cell_xy[0] * ny + cell_xy[1])[0])
     return u * core.disc_size + k
 
@@ -62,6 +62,6 @@ def act(env, *moves):
 
 @pytest.fixture
 def default_env():
-    env = mets_v0.parallel_env()
+    env = mets_v1.parallel_env()
     env.reset(seed=1)
     return env

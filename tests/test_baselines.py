@@ -259,15 +259,15 @@ def test_train_cli_end_to_end(algo, tmp_path):
     args = ["-n", "900", "--seed", "2", "-f", "logs", "--eval-freq", "450", "--eval-episodes", "2"]
     params = ["-params", "n_envs:2", "learning_starts:300", "buffer_size:500", "batch_size:32"]
     proc = subprocess.run(
-        [sys.executable, "-m", "sb3_mets.train", "--algo", algo, "--env", "METS-v0", *args, *params, "--final-eval", "1"],
+        [sys.executable, "-m", "sb3_mets.train", "--algo", algo, "--env", "METS-v1", *args, *params, "--final-eval", "1"],
         capture_output=True,
         text=True,
         cwd=tmp_path,
         timeout=600,
     )
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    run = tmp_path / "logs" / algo / "METS-v0_1"
-    for name in ("METS-v0.zip", "best_model.zip", "evaluations.npz", "progress.csv", "METS-v0/config.yml"):
+    run = tmp_path / "logs" / algo / "METS-v1_1"
+    for name in ("METS-v1.zip", "best_model.zip", "evaluations.npz", "progress.csv", "METS-v1/config.yml"):
         assert (run / name).is_file(), name
     assert "coverage_rate" in proc.stdout and "final evaluation" in proc.stdout
     evals = np.load(run / "evaluations.npz")
@@ -304,7 +304,7 @@ def test_greedy_entropy_keeps_d_safe_from_known_obstacles():
         actions, _ = planner.predict(obs)
         acts = actions.reshape(copies, config.n_uavs)
         for i in range(copies):
-            known = np.argwhere(core.known_obstacles[i, : n * n].reshape(n, n))
+            known = np.argwhere(core.obstacles.known[i, : n * n].reshape(n, n))
             if not len(known):
                 continue
             for u in range(config.n_uavs):

@@ -2,23 +2,28 @@
 
 from __future__ import annotations
 
+from operator import attrgetter
+
 import numpy as np
 import pytest
 
 from sb3_mets.envs import METSConfig
+from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.core import METSCore
 
 ARRAYS = (
-    "belief",
-    "entropy_map",
-    "known_obstacles",
+    "tepm.belief",
+    "tepm.entropy",
+    "tepm.lsfv_padded",
+    "obstacles.known",
     "scanned",
     "uav_xy",
-    "target_xy",
-    "target_state",
-    "found",
-    "escape_left",
-    "attempts_left",
+    "targets.xy",
+    "targets.state",
+    "targets.found",
+    "targets.escape_left",
+    "targets.attempts_left",
+    "targets.escaped",
     "ep_reward",
     "ep_collisions",
     "ep_first",
@@ -50,7 +55,7 @@ def test_batch_equals_single_copies(kwargs):
             r, d = core.step(actions[i : i + 1])
             assert r[0] == pytest.approx(reward[i]) and d[0] == done[i]
             for name in ARRAYS:
-                assert np.array_equal(getattr(core, name)[0], getattr(batch, name)[i]), (step, i, name)
+                assert np.array_equal(attrgetter(name)(core)[0], attrgetter(name)(batch)[i]), (step, i, name)
         assert np.array_equal(batch.observations()[2], singles[2].observations()[0])
         if done.any():
             for i in np.flatnonzero(done):
@@ -64,10 +69,10 @@ def test_batch_reset_of_some_copies_leaves_others():
     core.seed(0)
     core.reset()
     core.step(np.full((3, 3), 2))
-    before = core.belief[1].copy()
+    before = core.tepm.belief[1].copy()
     core.reset([0, 2])
-    assert np.array_equal(core.belief[1], before) and core.t.tolist() == [0, 1, 0]
-    assert (core.belief[0] == 0.5).all()
+    assert np.array_equal(core.tepm.belief[1], before) and core.t.tolist() == [0, 1, 0]
+    assert (core.tepm.belief[0] == 0.5).all()
 
 
 class _StepDraws:
@@ -91,8 +96,8 @@ def test_chunked_draws_equal_step_by_step_draws(max_steps):
     B = 4
     chunked, stepwise = METSCore(cfg, B), METSCore(cfg, B)
     chunked.seed(7)
-    stepwise.rngs = [_StepDraws(7 + i) for i in range(B)]
-    assert chunked._chunked and not stepwise._chunked
+    stepwise.draws.generators = [_StepDraws(7 + i) for i in range(B)]
+    assert chunked.draws._chunked and not stepwise.draws._chunked
     rng = np.random.default_rng(1)
     for core in (chunked, stepwise):
         core.reset()
@@ -102,7 +107,7 @@ def test_chunked_draws_equal_step_by_step_draws(max_steps):
         results = [core.step(actions) for core in (chunked, stepwise)]
         assert all(np.array_equal(a, b) for a, b in zip(*results))
         for name in ARRAYS:
-            assert np.array_equal(getattr(chunked, name), getattr(stepwise, name)), name
+            assert np.array_equal(attrgetter(name)(chunked), attrgetter(name)(stepwise)), name
         early = rng.random(B) < 0.05
         early_resets += int(early.sum())
         ends = np.flatnonzero(results[0][1] | early)
@@ -110,8 +115,8 @@ def test_chunked_draws_equal_step_by_step_draws(max_steps):
             for core in (chunked, stepwise):
                 core.reset(ends)
     assert early_resets > 10
-    chunked._rewind(np.arange(B))  # what a reset does first: then the generators stand in the same place
-    for a, b in zip(chunked.rngs, stepwise.rngs):
+    chunked.draws.rewind(np.arange(B))  # what a reset does first: then the generators stand in the same place
+    for a, b in zip(chunked.draws.generators, stepwise.draws.generators):
         assert a.bit_generator.state == b.g.bit_generator.state
 
 
@@ -131,9 +136,13 @@ def test_observations_match_the_state_they_are_kept_in_step_with(kwargs):
         if done.any():
             core.reset(np.flatnonzero(done))
         obs = core.observations()
-        assert np.array_equal(obs[..., :C], np.broadcast_to(core.belief[:, None, :C].astype(np.float32), obs[..., :C].shape))
+        assert np.array_equal(
+            obs[..., :C], np.broadcast_to(core.tepm.belief[:, None, :C].astype(np.float32), obs[..., :C].shape)
+        )
         assert np.array_equal(core.agent_states()[:, :, 0].reshape(3, cfg.n_uavs, C), obs[..., :C])
-        lsfv = np.where(core.known_obstacles[:, :C], -1.0, core.entropy_map[:, :C]).astype(np.float32)
+        h = entropy(core.tepm.belief[:, :C])
+        assert np.allclose(core.tepm.entropy[:, :C], h, rtol=0, atol=1e-15)
+        lsfv = np.where(core.obstacles.known[:, :C], -1.0, h).astype(np.float32)
         for b in range(3):
             for u in range(cfg.n_uavs):
                 x, y = core.uav_xy[b, u]

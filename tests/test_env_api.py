@@ -1,40 +1,24 @@
-"""PettingZoo / Gymnasium API conformance, seeding, ids, rendering."""
+"""PettingZoo / Gymnasium API: factories, seeding, episodes, ids, rendering (PettingZoo's own conformance
+tests: test_pettingzoo_conformance.py)."""
 
 from __future__ import annotations
 
 import gymnasium
 import numpy as np
 import pytest
-from pettingzoo.test import parallel_api_test, parallel_seed_test
 
-import sb3_mets  # noqa: F401  (registers METS-v0)
-from sb3_mets.envs import ENV_IDS, METRIC_KEYS, make, mets_v0
-
-
-@pytest.mark.parametrize("kwargs", [{}, {"gcla": True}, {"obs_type": "dict"}, {"n_uavs": 1, "grid_size": (8, 6)}])
-def test_parallel_api(kwargs):
-    parallel_api_test(mets_v0.parallel_env(**kwargs), num_cycles=120)
-
-
-@pytest.mark.parametrize("kwargs", [{}, {"gcla": True, "obs_type": "dict"}])
-def test_parallel_seed(kwargs):
-    parallel_seed_test(lambda: mets_v0.parallel_env(**kwargs), num_cycles=120)
-
-
-def test_aec_env_api():
-    from pettingzoo.test import api_test
-
-    api_test(mets_v0.env(), num_cycles=60)
+import sb3_mets  # noqa: F401  (registers METS-v1)
+from sb3_mets.envs import ENV_IDS, METRIC_KEYS, make, mets_v1
 
 
 def test_metadata_and_factories():
-    env = mets_v0.raw_env()
-    assert env.metadata["name"] == "mets_v0"
+    env = mets_v1.raw_env()
+    assert env.metadata["name"] == "mets_v1"
     assert set(env.metadata["render_modes"]) == {"human", "rgb_array"}
     assert env.possible_agents == ["uav_0", "uav_1", "uav_2"]
     assert env.observation_space("uav_0") is env.observation_space("uav_1")
     assert env.action_space("uav_0").n == 9
-    assert isinstance(mets_v0.parallel_env(), mets_v0.METSParallelEnv)
+    assert isinstance(mets_v1.parallel_env(), mets_v1.METSParallelEnv)
 
 
 def _rollout(env, seed, steps=120):
@@ -52,15 +36,15 @@ def _rollout(env, seed, steps=120):
 
 
 def test_same_seed_same_trajectory_other_seed_different():
-    a = _rollout(mets_v0.parallel_env(), 7)
-    b = _rollout(mets_v0.parallel_env(), 7)
-    c = _rollout(mets_v0.parallel_env(), 8)
+    a = _rollout(mets_v1.parallel_env(), 7)
+    b = _rollout(mets_v1.parallel_env(), 7)
+    c = _rollout(mets_v1.parallel_env(), 8)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not all(np.array_equal(x, y) for x, y in zip(a, c))
 
 
 def test_episode_truncates_at_max_steps_with_metrics():
-    env = mets_v0.parallel_env(max_steps=7)
+    env = mets_v1.parallel_env(max_steps=7)
     env.reset(seed=0)
     for t in range(7):
         obs, rew, term, trunc, infos = env.step({a: 8 for a in env.agents})
@@ -76,12 +60,12 @@ def test_episode_truncates_at_max_steps_with_metrics():
 
 
 def test_ids_pettingzoo_and_gymnasium():
-    assert "METS-v0" in ENV_IDS
-    env = make("METS-v0", gcla=True)
+    assert "METS-v1" in ENV_IDS
+    env = make("METS-v1", gcla=True)
     assert env.config.gcla
-    with pytest.raises(ValueError, match="METS-v0"):
+    with pytest.raises(ValueError, match="METS-v1"):
         make("METS-v9")
-    genv = gymnasium.make("METS-v0", n_uavs=2)
+    genv = gymnasium.make("METS-v1", n_uavs=2)
     obs, _ = genv.reset(seed=3)
     assert obs.shape == (2, 400 + 81 + 4)
     from gymnasium.utils.env_checker import check_env
@@ -92,7 +76,7 @@ def test_ids_pettingzoo_and_gymnasium():
 
 
 def test_render_rgb_array():
-    env = mets_v0.parallel_env(render_mode="rgb_array", gcla=True)
+    env = mets_v1.parallel_env(render_mode="rgb_array", gcla=True)
     env.reset(seed=2)
     for _ in range(12):
         env.step({a: np.random.randint(9) for a in env.agents})
@@ -109,14 +93,15 @@ def test_render_human_and_none(monkeypatch):
     import matplotlib.pyplot as plt
 
     monkeypatch.setattr(plt, "pause", lambda *_: None)
-    env = mets_v0.parallel_env(render_mode="human")
+    env = mets_v1.parallel_env(render_mode="human")
     env.reset(seed=0)
     env.step({a: 1 for a in env.agents})
+    assert env.render() is None  # shown in the window, not returned
     env.close()
     with pytest.warns(UserWarning, match="render_mode"):
-        assert mets_v0.parallel_env().render() is None
+        assert mets_v1.parallel_env().render() is None
     with pytest.raises(ValueError, match="render_mode"):
-        mets_v0.parallel_env(render_mode="ascii")
+        mets_v1.parallel_env(render_mode="ascii")
 
 
 def test_views_are_read_only(default_env):
@@ -137,7 +122,7 @@ def test_views_are_read_only(default_env):
 def test_env_survives_pickling():
     import pickle
 
-    env = mets_v0.parallel_env()
+    env = mets_v1.parallel_env()
     env.reset(seed=5)
     env.step({a: 2 for a in env.agents})
     clone = pickle.loads(pickle.dumps(env))

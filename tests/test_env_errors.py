@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mets.envs import METSConfig, mets_v0
+from sb3_mets.envs import METSConfig, mets_v1
 
 BAD_CONFIGS = [
     ("grid_size", (2, 20), ">= 3"),
@@ -47,7 +47,7 @@ BAD_CONFIGS = [
 @pytest.mark.parametrize("key, value, allowed", BAD_CONFIGS)
 def test_invalid_config_value_names_key_value_and_allowed(key, value, allowed):
     with pytest.raises(ValueError) as err:
-        mets_v0.parallel_env(**{key: value})
+        mets_v1.parallel_env(**{key: value})
     message = str(err.value)
     assert key in message and allowed in message
     if key != "n_obstacles":
@@ -64,7 +64,7 @@ def test_too_many_targets_and_obstacles():
 
 def test_unknown_config_key_lists_allowed():
     with pytest.raises(ValueError, match="Unknown METS config key.*grid_sise.*Allowed keys: grid_size"):
-        mets_v0.parallel_env(grid_sise=(10, 10))
+        mets_v1.parallel_env(grid_sise=(10, 10))
 
 
 def test_config_round_trip_and_lists():
@@ -77,8 +77,9 @@ def test_config_round_trip_and_lists():
 def _state(env):
     c = env.core
     return [
-        a.copy() for a in (c.belief, c.uav_xy, c.target_xy, c.target_state, c.scanned, c.known_obstacles, c.t, c.ep_reward)
-    ] + [c.rngs[0].bit_generator.state["state"]["state"]]
+        a.copy()
+        for a in (c.tepm.belief, c.uav_xy, c.targets.xy, c.targets.state, c.scanned, c.obstacles.known, c.t, c.ep_reward)
+    ] + [c.draws.generators[0].bit_generator.state["state"]["state"]]
 
 
 BAD_ACTIONS = [
@@ -95,7 +96,7 @@ BAD_ACTIONS = [
 
 @pytest.mark.parametrize("actions, message", BAD_ACTIONS)
 def test_invalid_actions_raise_and_leave_state_unchanged(actions, message):
-    env = mets_v0.parallel_env()
+    env = mets_v1.parallel_env()
     env.reset(seed=3)
     env.step({a: 1 for a in env.agents})
     before = _state(env)
@@ -107,7 +108,7 @@ def test_invalid_actions_raise_and_leave_state_unchanged(actions, message):
 
 
 def test_integer_valued_floats_and_numpy_ints_are_accepted():
-    env = mets_v0.parallel_env()
+    env = mets_v1.parallel_env()
     env.reset(seed=3)
     env.step({"uav_0": np.int64(2), "uav_1": 2.0, "uav_2": np.uint8(2)})
     assert (env.uav_cells == [1, 1]).all()

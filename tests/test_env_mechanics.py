@@ -24,7 +24,7 @@ def bayes(b: float, z: bool, p: float = 0.9) -> float:
 
 # ---------------------------------------------------------------------------- Eq. 2, the clip, Eq. 8
 def test_eq2_positive_and_negative_reports():
-    env, draws = crafted(uavs=[(10, 10)], targets=[(11, 10)])
+    env, draws = crafted(uavs=[(10, 10)], targets=[(11, 10)], sensor_noise=True)
     draws.push(
         {
             disc_index(env, 0, (11, 10), (10, 10)): 0.0,  # target cell: positive (0.0 < p)
@@ -43,13 +43,13 @@ def test_eq2_positive_and_negative_reports():
 
 
 def test_eq2_negative_report_over_a_target():
-    env, _ = crafted(uavs=[(10, 10)], targets=[(11, 10)])
+    env, _ = crafted(uavs=[(10, 10)], targets=[(11, 10)], sensor_noise=True)
     act(env, STAY)
     assert env.belief_map[11, 10] == pytest.approx(0.1)  # missed: 0.999 > p
 
 
 def test_two_uavs_over_one_cell_give_two_updates():
-    env, draws = crafted(uavs=[(10, 10), (10, 10)], targets=[(15, 15)])
+    env, draws = crafted(uavs=[(10, 10), (10, 10)], targets=[(15, 15)], sensor_noise=True)
     cell = (11, 10)
     draws.push({disc_index(env, 0, cell, (10, 10)): 0.05, disc_index(env, 1, cell, (10, 10)): 0.05})
     act(env, STAY, STAY)
@@ -58,7 +58,7 @@ def test_two_uavs_over_one_cell_give_two_updates():
 
 
 def test_belief_clip():
-    env, draws = crafted(uavs=[(10, 10)], targets=[(15, 15)])
+    env, draws = crafted(uavs=[(10, 10)], targets=[(15, 15)], sensor_noise=True)
     pos = disc_index(env, 0, (11, 10), (10, 10))
     expected_hi, expected_lo = 0.5, 0.5
     for _ in range(4):
@@ -143,7 +143,7 @@ def test_unknown_obstacles_collide_too():
     env, _ = crafted(uavs=[(0, 0)], targets=[(15, 15)], obstacles=[(18, 18)])
     assert not env.known_obstacles[18, 18]
     env.core.place(0, uavs=[(18, 19)])
-    env.core.known_obstacles[0, :] = False  # pretend nobody saw it
+    env.core.obstacles.known[0, :400] = False  # pretend nobody saw it
     act(env, STAY)
     assert env.core.step_collisions[0, 0]
 
@@ -168,7 +168,7 @@ def test_escape_moves_n_c_cells_then_stops_and_never_again():
         states.append(int(env.target_states[0]))
     assert path == [(9, 11), (8, 12), (7, 13), (6, 14), (6, 14)]
     assert states == [ESCAPING, ESCAPING, ESCAPING, STATIONARY, STATIONARY]
-    assert env.core.attempts_left[0, 0] == 0
+    assert env.core.targets.attempts_left[0, 0] == 0
     env.core.place(0, uavs=[(6, 12)])  # next to it again: no second escape
     act(env, STAY)
     assert env.target_states[0] == STATIONARY and tuple(env.target_cells[0]) == (6, 14)
@@ -197,18 +197,18 @@ def test_blocked_escape_ends_early(target, blocker):
     act(env, STAY)
     assert tuple(env.target_cells[0]) == target
     assert env.target_states[0] == STATIONARY
-    assert env.core.attempts_left[0, 0] == 0
+    assert env.core.targets.attempts_left[0, 0] == 0
 
 
 def test_concealment_while_escaping():
     env, draws = crafted(uavs=[(12, 10)], targets=[(10, 10), (14, 10)], escape_move_prob=0.0, escape_attempts=0)
-    env.core.target_state[0, 0] = ESCAPING  # target 0 conceals for a while; target 1 is stationary
-    env.core.escape_left[0, 0] = 3
-    env.core._update_report_prob()
+    env.core.targets.state[0, 0] = ESCAPING  # target 0 conceals for a while; target 1 is stationary
+    env.core.targets.escape_left[0, 0] = 3
+    env.core.targets.refresh_reports(np.array([0]))
     draws.push({disc_index(env, 0, (10, 10), (12, 10)): 0.6, disc_index(env, 0, (14, 10), (12, 10)): 0.6})
     act(env, STAY)
     assert env.belief_map[10, 10] == pytest.approx(0.1)  # 0.6 >= escape_detect_prob 0.5: the escaping one is missed
-    assert env.belief_map[14, 10] == pytest.approx(0.9)  # 0.6 < p = 0.9: the stationary one is seen
+    assert env.belief_map[14, 10] == pytest.approx(0.9)  # the stationary one is seen (truthful scans)
 
 
 # ---------------------------------------------------------------------------- events
@@ -223,7 +223,7 @@ def _first_search(env, draws, cell, at):
     return act(env, STAY, STAY)
 
 
-def test_first_search_then_search_again_once_per_move():
+def test_first_search_then_search_again_once_per_escape():
     env, draws = crafted(uavs=[(10, 10), (10, 10)], targets=[(11, 10)], escape_move_prob=1.0)
     _, rewards, _, _, _ = _first_search(env, draws, (11, 10), (10, 10))
     assert env.metrics()["first_searches"] == 1 and env.targets_found[0]
@@ -240,20 +240,23 @@ def test_first_search_then_search_again_once_per_move():
     assert env.metrics()["searches_again"] == 1 and env.metrics()["first_searches"] == 1
     assert rewards["uav_0"] == pytest.approx(1.0 * 5.0 + 0.2 * j_e)  # r_t2 = 5
     draws.push({disc_index(env, 0, (15, 10), (14, 10)): 0.0, disc_index(env, 1, (15, 10), (14, 10)): 0.0})
-    act(env, STAY, STAY)  # seen again without having moved: no new event
+    act(env, STAY, STAY)  # seen again without having moved again: no new event
     m = env.metrics()
     assert m["searches_again"] == 1 and m["repeat_ratio"] == pytest.approx(1.0)
 
 
-def test_one_positive_report_is_not_a_search():
-    env, draws = crafted(uavs=[(10, 10)], targets=[(11, 10)])
-    draws.push({disc_index(env, 0, (11, 10), (10, 10)): 0.0})
-    act(env, STAY)  # b = 0.9 < epsilon = 0.95
-    assert env.metrics()["first_searches"] == 0
+def test_a_target_in_a_cell_seen_empty_needs_two_looks():
+    env, _ = crafted(uavs=[(10, 10)], targets=[(15, 15)], escape_attempts=0)  # it never flees
+    act(env, STAY)  # (11, 10) seen empty: b = 0.1
+    env.core.place(0, targets=[(11, 10)])  # a target stands there now
+    act(env, STAY)  # one look: 0.1 -> 0.5, not above epsilon = 0.85
+    assert env.belief_map[11, 10] == pytest.approx(0.5) and env.metrics()["first_searches"] == 0
+    act(env, STAY)  # a second: 0.5 -> 0.9
+    assert env.metrics()["first_searches"] == 1
 
 
 def test_false_alarm_counted_once_and_not_rewarded():
-    env, draws = crafted(uavs=[(10, 10), (10, 10)], targets=[(15, 15)])
+    env, draws = crafted(uavs=[(10, 10), (10, 10)], targets=[(15, 15)], sensor_noise=True)
     cell = (11, 10)
     draws.push({disc_index(env, 0, cell, (10, 10)): 0.05, disc_index(env, 1, cell, (10, 10)): 0.05})
     _, rewards, _, _, _ = act(env, STAY, STAY)
@@ -269,7 +272,7 @@ def test_gcla_zones_in_observation():
     env, _ = crafted(uavs=[(3, 3), (16, 16)], targets=[(10, 10)], gcla=True)
     for moves in [(RIGHT, LEFT), (UP, DOWN), (2, 3)]:
         obs, *_ = act(env, *moves)
-    h = env.core.entropy_map[0, :400].reshape(20, 20)
+    h = env.core.tepm.entropy[0, :400].reshape(20, 20)
     xs, ys = np.array_split(np.arange(20), 3), np.array_split(np.arange(20), 3)
     # action order: 0 left-up, 1 up, 2 right-up, 3 left-down, 4 down, 5 right-down, 6 left, 7 right, 8 stay
     zone_of_action = [(0, 2), (1, 2), (2, 2), (0, 0), (1, 0), (2, 0), (0, 1), (2, 1), (1, 1)]
@@ -291,8 +294,8 @@ def test_gcla_local_ascent_eq15():
         before = env.belief_map.copy()
         _, rewards, _, _, _ = act(env, STAY, STAY)
         after = env.belief_map
-        if k <= 10:
-            expected = np.clip(0.5 + before[area] * math.exp(-0.5 * k), 0.01, 0.99)
+        if k <= 10:  # b relaxes towards p_max = 0.5
+            expected = np.clip(0.5 + (before[area] - 0.5) * math.exp(-0.5 * k), 0.01, 0.99)
             assert after[area] == pytest.approx(expected)
         else:  # ascent_steps = 10: over
             assert after[area] == pytest.approx(before[area])
@@ -300,8 +303,11 @@ def test_gcla_local_ascent_eq15():
         outside[area] = False
         outside[0:3, 17:20] = False  # the UAVs' own footprint
         assert after[outside] == pytest.approx(before[outside])
-        if k == 1:  # J_E counts the scans' gain only, not the ascent's rise (6 corner cells, two scans)
-            assert rewards["uav_0"] == pytest.approx(0.2 * 6 * (H(0.5) - H(bayes(bayes(0.5, False), False))))
+        # J_E of Eq. 13 counts every change of b: the ascent's rise of entropy as a cost, the scans' fall a gain
+        j_e = sum(H(b) for b in before.ravel()) - sum(H(b) for b in after.ravel())
+        assert rewards["uav_0"] == pytest.approx(0.2 * j_e)
+        if k == 1:
+            assert j_e < 6 * (H(0.5) - H(bayes(bayes(0.5, False), False)))  # less than the corner scans' gain
 
 
 def test_gcla_off_means_no_ascent():
@@ -331,11 +337,11 @@ def test_observation_layout_default():
 
 
 def test_observation_sizes():
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
-    assert mets_v0.parallel_env().observation_space("uav_0").shape == (487,)
-    assert mets_v0.parallel_env(gcla=True).observation_space("uav_0").shape == (496,)
-    assert mets_v0.parallel_env(n_uavs=5, grid_size=(30, 10)).observation_space("uav_0").shape == (300 + 81 + 10,)
+    assert mets_v1.parallel_env().observation_space("uav_0").shape == (487,)
+    assert mets_v1.parallel_env(gcla=True).observation_space("uav_0").shape == (496,)
+    assert mets_v1.parallel_env(n_uavs=5, grid_size=(30, 10)).observation_space("uav_0").shape == (300 + 81 + 10,)
 
 
 def test_dict_observation_state_image():
@@ -352,13 +358,13 @@ def test_dict_observation_state_image():
     assert s0[6] == pytest.approx(np.full((20, 20), 1 - 1 / 50))
     assert obs["uav_0"]["obs"].shape == (487,)
     assert env.state().shape == (6, 20, 20)
-    assert env.state()[3].sum() == 3  # UAV counts
+    assert env.state()[3].sum() == 3  # the UAVs' cells
 
 
 def test_reset_scans_nothing_and_knows_base_window():
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
-    env = mets_v0.parallel_env()
+    env = mets_v1.parallel_env()
     obs, _ = env.reset(seed=4)
     assert (env.belief_map == 0.5).all() and not env.scanned_mask.any()
     assert obs["uav_0"][:400] == pytest.approx(0.5)
@@ -374,9 +380,9 @@ def test_reset_scans_nothing_and_knows_base_window():
 
 
 def test_agent_id_option_appends_one_hot():
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
-    env = mets_v0.parallel_env(agent_id=True)
+    env = mets_v1.parallel_env(agent_id=True)
     obs, _ = env.reset(seed=0)
     assert env.observation_space("uav_0").shape == (490,)
     assert obs["uav_0"][-3:].tolist() == [1, 0, 0] and obs["uav_2"][-3:].tolist() == [0, 0, 1]

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sb3_mets.envs import METSConfig, mets_v0
+from sb3_mets.envs import METSConfig, mets_v1
 
 
 @st.composite
@@ -51,7 +51,7 @@ def configs(draw):
 @settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(cfg=configs(), seed=st.integers(0, 2**31), episodes=st.integers(1, 3))
 def test_invariants_hold(cfg, seed, episodes):
-    env = mets_v0.parallel_env(config=cfg)
+    env = mets_v1.parallel_env(config=cfg)
     rng = np.random.default_rng(seed)
     lo, hi = cfg.belief_clip
     space = env.observation_space("uav_0")
@@ -79,7 +79,7 @@ def test_invariants_hold(cfg, seed, episodes):
             assert m["first_searches"] == int(env.targets_found.sum()) <= cfg.n_targets
             assert m["searches_again"] <= moves_seen
             assert m["collisions"] <= cfg.n_uavs * env.step_count
-            assert (env.core.attempts_left >= 0).all()
+            assert (env.core.targets.attempts_left >= 0).all()
         info = infos["uav_0"]
         assert info["length"] == cfg.max_steps
         assert np.isclose(info["episode_reward"], total_reward)

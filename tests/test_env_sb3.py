@@ -12,7 +12,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.logger import configure
 
 from sb3_mets.common.callbacks import METSMetricsCallback
-from sb3_mets.envs import METRIC_KEYS, make_vec_env, mets_v0
+from sb3_mets.envs import METRIC_KEYS, make_vec_env, mets_v1
 
 pytestmark = pytest.mark.parametrize("kind", ["supersuit", "native"])
 
@@ -36,14 +36,14 @@ def test_slots_are_copies_times_agents_in_order(kind):
     obs = venv.reset()
     assert venv.num_envs == 6 and obs.shape == (6, 487)
     for copy in range(2):
-        ref = mets_v0.parallel_env()
+        ref = mets_v1.parallel_env()
         ref_obs, _ = ref.reset(seed=10 + copy)
         for k, agent in enumerate(ref.possible_agents):
             assert np.array_equal(obs[3 * copy + k], ref_obs[agent])
     actions = np.array([1, 2, 7, 0, 8, 4])
     obs, rew, dones, infos = venv.step(actions)
     for copy in range(2):
-        ref = mets_v0.parallel_env()
+        ref = mets_v1.parallel_env()
         ref.reset(seed=10 + copy)
         ref_obs, ref_rew, *_ = ref.step(dict(zip(ref.possible_agents, actions[3 * copy : 3 * copy + 3])))
         for k, agent in enumerate(ref.possible_agents):

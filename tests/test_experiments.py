@@ -59,7 +59,7 @@ def test_every_table_and_figure(protocol):
 
 def test_a_second_run_reuses_the_trainings(protocol):
     out, _ = protocol
-    model = out / "runs" / "seed_1" / "mappo" / "METS-v0_1" / "METS-v0.zip"
+    model = out / "runs" / "seed_1" / "mappo" / "METS-v1_1" / "METS-v1.zip"
     before = os.stat(model).st_mtime_ns
     proc = _paper(out)
     assert proc.returncode == 0, proc.stderr[-2000:]
@@ -73,15 +73,15 @@ def test_an_unfinished_training_is_redone(protocol, tmp_path):
     out, _ = protocol
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
-    os.remove(copy / "runs" / "seed_1" / "iql" / "METS-v0_1" / "done.json")  # as if it had been interrupted
+    os.remove(copy / "runs" / "seed_1" / "iql" / "METS-v1_1" / "done.json")  # as if it had been interrupted
     proc = _paper(copy)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "trained: iql seed 1" in proc.stdout and "reused: mappo seed 1" in proc.stdout
-    assert not (copy / "runs" / "seed_1" / "iql" / "METS-v0_2").exists()
+    assert not (copy / "runs" / "seed_1" / "iql" / "METS-v1_2").exists()
     with open(copy / "eval" / "iql_seed1_default.json") as f:  # the new model was evaluated, not the cached one
         assert (
             json.load(f)["model_sha256"]
-            == hashlib.sha256((copy / "runs/seed_1/iql/METS-v0_1/METS-v0.zip").read_bytes()).hexdigest()
+            == hashlib.sha256((copy / "runs/seed_1/iql/METS-v1_1/METS-v1.zip").read_bytes()).hexdigest()
         )
 
 

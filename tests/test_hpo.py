@@ -96,7 +96,7 @@ def test_two_workers_share_one_journal_study(tmp_path):
         timeout=600,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    config = (tmp_path / "again" / "mappo" / "METS-v0_1" / "METS-v0" / "config.yml").read_text()
+    config = (tmp_path / "again" / "mappo" / "METS-v1_1" / "METS-v1" / "config.yml").read_text()
     assert f"- {best.params['n_epochs']}\n" in config.split("n_epochs")[1][:40]
 
 

@@ -54,7 +54,7 @@ def test_tiny_grid_on_local_ray_survives_a_killed_training(tmp_path):
     assert "FAILED" not in stdout
     for seed in (1, 2):
         for algo in ("mappo", "iql"):
-            assert os.path.isfile(os.path.join(out, "runs", f"seed_{seed}", algo, "METS-v0_1", "done.json"))
+            assert os.path.isfile(os.path.join(out, "runs", f"seed_{seed}", algo, "METS-v1_1", "done.json"))
     for name in TABLES:
         assert os.path.isfile(os.path.join(out, "tables", f"{name}.md")), name
     assert len(os.listdir(os.path.join(out, "figures"))) == 5

@@ -23,7 +23,7 @@ def _train(cwd, folder, algo, *extra):
         [sys.executable, "-m", "sb3_mets.train", *args, *extra], cwd=cwd, capture_output=True, text=True, timeout=600
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    return cwd / folder / algo / "METS-v0_1"
+    return cwd / folder / algo / "METS-v1_1"
 
 
 def _curve(run):
@@ -44,5 +44,5 @@ def test_same_seed_same_curve_and_a_run_folder_repeats_it(algo, tmp_path):
     assert len(curve) >= 3 and curve == _curve(b)
     assert _evaluations(a) == _evaluations(b)
     # the run's own config.yml (rl_zoo3's saved hyperparameters) as -conf, and its args: the same run again
-    c = _train(tmp_path, "c", algo, "-conf", str(a / "METS-v0" / "config.yml"))
+    c = _train(tmp_path, "c", algo, "-conf", str(a / "METS-v1" / "config.yml"))
     assert _curve(c) == curve and _evaluations(c) == _evaluations(a)

@@ -72,11 +72,11 @@ def _num_timesteps(path):
 def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
     n = 30_000
     args = ["--algo", algo, "-n", str(n), "--seed", "5", "-f", "logs", "--eval-freq", "1200", "--eval-episodes", "1"]
-    run = tmp_path / "logs" / algo / "METS-v0_1"
+    run = tmp_path / "logs" / algo / "METS-v1_1"
     rc, out, err = _interrupt_when_running(_train(*args, *extra, cwd=tmp_path), run, sig)
     assert rc == 130, f"stdout: {out[-1500:]}\nstderr: {err[-2000:]}"
-    assert f"python -m sb3_mets.train --resume logs/{algo}/METS-v0_1" in err and "Traceback" not in err
-    done = _num_timesteps(run / "METS-v0.zip")
+    assert f"python -m sb3_mets.train --resume logs/{algo}/METS-v1_1" in err and "Traceback" not in err
+    done = _num_timesteps(run / "METS-v1.zip")
     assert 0 < done < n
     if algo == "qmix":
         assert (run / "replay_buffer.pkl").is_file()
@@ -84,11 +84,11 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
     evals_before = np.load(run / "evaluations.npz")["timesteps"].tolist()
     monitor_before = len((run / "monitor.csv").read_text().splitlines())
 
-    proc = _train("--resume", f"logs/{algo}/METS-v0_1", cwd=tmp_path)
+    proc = _train("--resume", f"logs/{algo}/METS-v1_1", cwd=tmp_path)
     out, err = proc.communicate(timeout=600)
     assert proc.returncode == 0, err[-3000:]
-    assert sorted(os.listdir(tmp_path / "logs" / algo)) == ["METS-v0_1"]  # the same folder, no new run
-    final = _num_timesteps(run / "METS-v0.zip")  # the budget of the first command, counted on (an on-policy
+    assert sorted(os.listdir(tmp_path / "logs" / algo)) == ["METS-v1_1"]  # the same folder, no new run
+    final = _num_timesteps(run / "METS-v1.zip")  # the budget of the first command, counted on (an on-policy
     assert n <= final < n + 300  # learner that was stopped mid-rollout ends with its last whole rollout)
     if algo == "qmix":
         assert "Loading replay buffer" in out
@@ -156,4 +156,4 @@ def test_a_full_disk_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(METSModelMixin, "save", full)
     rc = train.main(["--algo", "mappo", "-n", "200", "-f", "logs", "--eval-freq", "-1", *TINY_MAPPO])
     assert rc == 2
-    assert (tmp_path / "logs" / "mappo" / "METS-v0_1" / "progress.csv").is_file()  # what was written is kept
+    assert (tmp_path / "logs" / "mappo" / "METS-v1_1" / "progress.csv").is_file()  # what was written is kept

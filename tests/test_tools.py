@@ -114,15 +114,15 @@ def test_benchmark_rejects_unknown_algo():
 
 
 def test_lawnmower_paths_cover_the_map_and_it_flies_them():
-    from sb3_mets.envs import make_vec_env
-    from sb3_mets.envs.core import _neighbour_table, _offsets_disc
+    from sb3_mets.envs import METSConfig, make_vec_env
+    from sb3_mets.envs.geometry import GridGeometry
     from sb3_mets.heuristics import Lawnmower
     from sb3_mets.heuristics.lawnmower import lawnmower_paths
 
     for grid, uavs, radius in (((20, 20), 3, 2.0), ((13, 7), 2, 1.0), ((9, 9), 4, 0.0)):
         paths = lawnmower_paths(grid, uavs, radius)
         assert len(paths) == uavs
-        disc = _neighbour_table(grid[0], grid[1], _offsets_disc(radius))
+        disc = GridGeometry(METSConfig(grid_size=grid, n_uavs=uavs, detect_radius=radius, n_obstacles=0)).scan_disc
         covered = {int(c) for path in paths for x, y in path for c in disc[x * grid[1] + y]}
         assert set(range(grid[0] * grid[1])) <= covered  # every cell falls in some footprint
     venv = make_vec_env(2, seed=1000, max_steps=120)

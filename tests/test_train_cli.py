@@ -45,22 +45,22 @@ def _digest(folder):
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     cwd = tmp_path_factory.mktemp("cli")
-    proc = _run("sb3_mets.train", "--algo", "ets_mappo", "--env", "METS-v0", "-f", "logs", "--final-eval", "2", *TINY, cwd=cwd)
+    proc = _run("sb3_mets.train", "--algo", "ets_mappo", "--env", "METS-v1", "-f", "logs", "--final-eval", "2", *TINY, cwd=cwd)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return cwd, proc
 
 
 def test_train_writes_the_rl_zoo_layout(trained):
     cwd, proc = trained
-    run = cwd / "logs" / "ets_mappo" / "METS-v0_1"
+    run = cwd / "logs" / "ets_mappo" / "METS-v1_1"
     for name in (
-        "METS-v0.zip",
+        "METS-v1.zip",
         "best_model.zip",
         "evaluations.npz",
         "monitor.csv",
         "progress.csv",
-        "METS-v0/config.yml",
-        "METS-v0/args.yml",
+        "METS-v1/config.yml",
+        "METS-v1/args.yml",
     ):
         assert (run / name).is_file(), name
     ev = np.load(run / "evaluations.npz")
@@ -76,21 +76,21 @@ def test_train_writes_the_rl_zoo_layout(trained):
         "time/env_steps",
         "train/value_loss",
     } <= set(rows[0])
-    config = (run / "METS-v0" / "config.yml").read_text()
+    config = (run / "METS-v1" / "config.yml").read_text()
     assert "gcla: true" in config and "obs_type: dict" in config
     assert "coverage_rate" in proc.stdout  # metrics on stdout
-    assert "final evaluation of logs/ets_mappo/METS-v0_1/METS-v0.zip: 2 episodes" in proc.stdout
+    assert "final evaluation of logs/ets_mappo/METS-v1_1/METS-v1.zip: 2 episodes" in proc.stdout
     with open(run / "monitor.csv") as f:
         assert "coverage_rate" in f.read()
 
 
 def test_continue_training_and_enjoy(trained):
     cwd, _ = trained
-    first = cwd / "logs" / "ets_mappo" / "METS-v0_1" / "METS-v0.zip"
+    first = cwd / "logs" / "ets_mappo" / "METS-v1_1" / "METS-v1.zip"
     proc = _run("sb3_mets.train", "--algo", "ets_mappo", "-i", str(first), "-f", "logs", *TINY, cwd=cwd)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Loading pretrained agent" in proc.stdout
-    assert (cwd / "logs" / "ets_mappo" / "METS-v0_2" / "METS-v0.zip").is_file()
+    assert (cwd / "logs" / "ets_mappo" / "METS-v1_2" / "METS-v1.zip").is_file()
     proc = _run(
         "sb3_mets.enjoy",
         "--algo",
@@ -129,7 +129,7 @@ def test_continue_training_and_enjoy(trained):
         (["--algo", "mappo", "-conf", "badkey.yml"], "'n_epoch': not a hyperparameter of mappo"),
         (["--algo", "mappo", "-i", "broken.zip"], "wasn't a zip-file"),
         (
-            ["--algo", "ets_mappo", "-i", "logs/ets_mappo/METS-v0_1/METS-v0.zip", "--env-kwargs", "grid_size:[12,12]"],
+            ["--algo", "ets_mappo", "-i", "logs/ets_mappo/METS-v1_1/METS-v1.zip", "--env-kwargs", "grid_size:[12,12]"],
             "grid_size 20×20 in the model vs 12×12 asked",
         ),
         (["--algo", "mappo", "-f", "bad.yml/logs"], "cannot write to the log folder"),
@@ -161,7 +161,7 @@ def test_enjoy_bad_model_and_planner(tmp_path):
 
 def test_schedules_tensorboard_and_checkpoints(tmp_path):
     (tmp_path / "my.yml").write_text(
-        "METS-v0:\n  n_timesteps: 1200\n  policy: MAPPOPolicy\n  n_envs: 2\n  n_steps: 50\n  batch_size: 300\n"
+        "METS-v1:\n  n_timesteps: 1200\n  policy: MAPPOPolicy\n  n_envs: 2\n  n_steps: 50\n  batch_size: 300\n"
         "  n_epochs: 1\n  learning_rate: lin_5e-4\n  critic_learning_rate: lin_1e-3\n"
         '  policy_kwargs: "dict(net_arch=[32, 32])"\n  env_kwargs:\n    agent_id: true\n    max_steps: 20\n'
     )
@@ -183,7 +183,7 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
         cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    run = tmp_path / "logs" / "mappo" / "METS-v0_1"
+    run = tmp_path / "logs" / "mappo" / "METS-v1_1"
     assert sorted(p.name for p in run.glob("rl_model_*_steps.zip")) == ["rl_model_1200_steps.zip", "rl_model_600_steps.zip"]
     assert list((tmp_path / "tb").rglob("events.out.tfevents.*"))
     with open(run / "progress.csv") as f:
@@ -193,8 +193,8 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
     assert lrs[0] < 5e-4 and lrs[-1] < lrs[0] and critic[0] > lrs[0]  # linear schedules, both networks
     from sb3_mets.mappo import MAPPO
 
-    model = MAPPO.load(run / "METS-v0.zip")
+    model = MAPPO.load(run / "METS-v1.zip")
     assert model.policy.net_arch == [32, 32] and model.env_config["max_steps"] == 20
     from sb3_mets.common.run_files import read_run_yaml
 
-    assert read_run_yaml(str(run / "METS-v0" / "args.yml"))["vec_env"] == "supersuit"
+    assert read_run_yaml(str(run / "METS-v1" / "args.yml"))["vec_env"] == "supersuit"

@@ -25,5 +25,5 @@ default: &default
     agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
     gcla: true
 
-METS-v0:
+METS-v1:
   <<: *default

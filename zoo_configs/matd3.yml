@@ -27,5 +27,5 @@ default: &default
     agent_id: true
     gcla: false
 
-METS-v0:
+METS-v1:
   <<: *default

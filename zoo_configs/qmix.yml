@@ -26,5 +26,5 @@ default: &default
     agent_id: true               # one-hot UAV index in the observation (shared network; docs/environment.md)
     gcla: false
 
-METS-v0:
+METS-v1:
   <<: *default

@@ -85,5 +85,5 @@ def report_lines(results: list[dict[str, float]]) -> list[str]:
 
     lines = [f"  episode {i + 1:3d}  " + "  ".join(f"{k} {fmt(r[k])}" for k in METRIC_KEYS) for i, r in enumerate(results)]
     lines.append("mean ± std:")
-    lines += [f"  {k:15s} {m:9.3f} ± {s:.3f}" for k, (m, s) in summarize(results).items()]
+    lines += [f"  {k:19s} {m:9.3f} ± {s:.3f}" for k, (m, s) in summarize(results).items()]
     return lines

@@ -1,4 +1,4 @@
-"""What every sb3_mets learner shares about its env: the METS scenario behind it and the team size."""
+"""What every sb3_mets learner shares about its env: the METS version and scenario behind it, and the team size."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import os
 import pathlib
 from typing import Any
 
-__all__ = ["mets_config_of", "METSModelMixin", "scenario_mismatch", "SHAPE_KEYS"]
+__all__ = ["mets_config_of", "METSModelMixin", "scenario_mismatch", "env_version_problem", "SHAPE_KEYS"]
 
 #: scenario keys that set the size or meaning of the observation: a model acts only where they are its own
 SHAPE_KEYS = ("grid_size", "n_uavs", "obstacle_radius", "gcla", "agent_id", "obs_type", "privileged_state")
@@ -30,6 +30,53 @@ def scenario_mismatch(model_config: dict[str, Any] | None, asked: dict[str, Any]
     )
 
 
+def env_version_problem(data: dict[str, Any]) -> str | None:
+    """None if a model's saved data (the ``data`` of its .zip) is of the present env version, else why not.
+
+    A METS model (one with ``env_config``) records the env id it was trained on in ``env_id``; a METS model
+    without that record was trained on METS-v0, which had none."""
+    from sb3_mets.envs.registration import ENV_IDS, RETIRED_ENV_IDS
+
+    if not data.get("env_config"):
+        return None  # not a METS model: no rules of ours to check
+    env_id = data.get("env_id", "METS-v0")
+    if env_id in ENV_IDS:
+        return None
+    if env_id in RETIRED_ENV_IDS:
+        new = RETIRED_ENV_IDS[env_id]
+        return (
+            f"this model was trained on {env_id}, whose rules were retired; {new} has other rules, which its policy "
+            f"did not learn: retrain it on {new}."
+        )
+    return f"this model was trained on {env_id!r}, which this sb3_mets does not know; allowed: {', '.join(sorted(ENV_IDS))}."
+
+
+def _saved_data(path) -> dict[str, Any]:
+    """The JSON ``data`` of an SB3 .zip (a path, as SB3's ``load`` finds it, or a file object), read without
+    unpickling anything; {} where it cannot be read (SB3's ``load`` then says why)."""
+    import json
+    import zipfile
+
+    try:
+        if isinstance(path, (str, os.PathLike)):
+            file = pathlib.Path(path)
+            if not file.exists() and pathlib.Path(f"{file}.zip").exists():
+                file = pathlib.Path(f"{file}.zip")
+            with zipfile.ZipFile(file) as archive:
+                text = archive.read("data")
+        else:
+            position = path.tell()
+            try:
+                with zipfile.ZipFile(path) as archive:
+                    text = archive.read("data")
+            finally:
+                path.seek(position)
+        data = json.loads(text)
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
 def _show(v: Any) -> str:
     return f"{tuple(v)[0]}×{tuple(v)[1]}" if isinstance(v, (list, tuple)) and len(v) == 2 else repr(v)
 
@@ -49,9 +96,11 @@ def mets_config_of(env: Any):
 
 class METSModelMixin:
     """For SB3 algorithms on a parameter-shared METS VecEnv: ``n_agents`` UAVs per env copy, in consecutive
-    slots, and ``env_config``, the scenario saved with the model (loading checks and ``enjoy`` read it)."""
+    slots; ``env_id`` and ``env_config``, the env version and scenario saved with the model (loading checks
+    them, ``enjoy`` reads the scenario)."""
 
     n_agents: int | None
+    env_id: str | None
     env_config: dict[str, Any] | None
 
     def save(self, path, exclude=None, include=None) -> None:
@@ -70,7 +119,14 @@ class METSModelMixin:
 
     @classmethod
     def load(cls, path, env=None, device="auto", custom_objects=None, print_system_info=False, force_reset=True, **kwargs):
-        """SB3's ``load``; for an env of another METS scenario, the error names the differing config keys."""
+        """SB3's ``load``; a model trained on a retired env version is refused (:class:`EnvVersionError` naming the
+        version), and for an env of another METS scenario the error names the differing config keys."""
+        problem = env_version_problem(_saved_data(path))
+        if problem is not None:
+            from sb3_mets.envs.registration import EnvVersionError
+
+            where = f"{path}: " if isinstance(path, (str, os.PathLike)) else ""
+            raise EnvVersionError(where + problem)
         try:
             return super().load(  # type: ignore[misc]
                 path,
@@ -97,9 +153,12 @@ class METSModelMixin:
         return mets_config_of(getattr(self, "env", None))
 
     def _bind_mets_env(self, n_agents: int | None) -> None:
+        from sb3_mets.envs.registration import ENV_ID
+
         config = self._mets_config()
         self.n_agents = n_agents if n_agents is not None else getattr(config, "n_uavs", None)
-        #: the METS scenario the model was made for (saved in the .zip; None for another env)
+        #: the METS env id and scenario the model was made for (saved in the .zip; None for another env)
+        self.env_id = None if config is None else ENV_ID
         self.env_config = None if config is None else config.to_dict()
 
     def _check_team_slots(self, what: str) -> None:

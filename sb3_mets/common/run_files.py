@@ -25,7 +25,7 @@ def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
 _ConfigLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
 
 
-def find_model(algo: str, folder: str, env_id: str = "METS-v0", exp_id: int = 0, best: bool = False) -> str:
+def find_model(algo: str, folder: str, env_id: str = "METS-v1", exp_id: int = 0, best: bool = False) -> str:
     """The model of run ``exp_id`` (0: the latest) of ``algo`` under ``folder``: final or best."""
     log_path = os.path.join(folder, algo)
     if exp_id == 0:
@@ -48,7 +48,7 @@ def read_run_yaml(path: str) -> dict[str, Any]:
             raise CLIError(f"{path} is not a readable run file: {err}") from err
 
 
-def read_run_config(model_path: str, env_id: str = "METS-v0") -> dict[str, Any]:
+def read_run_config(model_path: str, env_id: str = "METS-v1") -> dict[str, Any]:
     """The hyperparameters saved beside a model (``ENV/config.yml`` of its run folder), or {} if none."""
     path = os.path.join(os.path.dirname(os.path.abspath(model_path)), env_id, "config.yml")
     return read_run_yaml(path) if os.path.isfile(path) else {}

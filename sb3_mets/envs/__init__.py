@@ -1,4 +1,4 @@
-"""The METS-v0 environment: config, batched core, PettingZoo env, rendering and SB3 vector envs.
+"""The METS-v1 environment: config, batched core, PettingZoo env, rendering and SB3 vector envs.
 
 The SB3 vector envs (``METSVecEnv``, ``make_vec_env``, ...) are imported on first use: SB3 imports torch,
 which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does not need;
@@ -12,8 +12,8 @@ from typing import Any
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import ACTION_NAMES, METRIC_KEYS, METSCore
-from sb3_mets.envs.mets_v0 import METSParallelEnv, parallel_env, raw_env
-from sb3_mets.envs.registration import ENV_IDS, make, register_envs
+from sb3_mets.envs.mets_v1 import METSParallelEnv, parallel_env, raw_env
+from sb3_mets.envs.registration import ENV_ID, ENV_IDS, EnvVersionError, make, register_envs
 
 _LAZY = {
     "METSBatchEnv": "sb3_mets.envs.batch_env",
@@ -42,7 +42,9 @@ __all__ = [
     "SuperSuitVecEnv",
     "ACTION_NAMES",
     "METRIC_KEYS",
+    "ENV_ID",
     "ENV_IDS",
+    "EnvVersionError",
     "make",
     "make_vec_env",
     "parallel_env",

@@ -1,4 +1,4 @@
-"""METS-v0 as a batched vector env over the batched core: every env copy stepped in one NumPy pass.
+"""METS-v1 as a batched vector env over the batched core: every env copy stepped in one NumPy pass.
 
 :class:`METSBatchEnv` has SB3's ``VecEnv`` interface but not its base class, so that a process that only
 simulates (an evaluation with the torch-free :mod:`sb3_mets.deploy` actor, a rollout worker) imports
@@ -22,7 +22,7 @@ import numpy as np
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import CopyView, METSCore
-from sb3_mets.envs.mets_v0 import observation_space_for
+from sb3_mets.envs.mets_v1 import observation_space_for
 
 __all__ = ["METSBatchEnv"]
 
@@ -31,7 +31,7 @@ Indices = None | int | Sequence[int]
 
 
 class METSBatchEnv:
-    """``n_copies`` METS-v0 envs as one vector env of ``n_copies * n_uavs`` slots (parameter sharing), with
+    """``n_copies`` METS-v1 envs as one vector env of ``n_copies * n_uavs`` slots (parameter sharing), with
     SB3's ``VecEnv`` interface (``reset``, ``step``, ``step_async``/``step_wait``, ``seed``, ``get_attr``,
     ``env_method``, ``render``, ...) and without SB3.
 
@@ -176,7 +176,7 @@ class METSBatchEnv:
         if self.render_mode is None:
             return
         for i in copies:
-            snapshot = (self.core.uav_xy[i].copy(), self.core.target_xy[i].copy())
+            snapshot = (self.core.uav_xy[i].copy(), self.core.targets.xy[i].copy())
             if start:
                 self._history[i] = [snapshot]
             else:

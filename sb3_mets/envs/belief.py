@@ -1,4 +1,4 @@
-"""Target existence probability map maths: the Bayesian scan update (Eq. 2) and cell entropy (Eq. 8).
+"""Target existence probability maths: the Bayesian scan update (Eq. 2) and cell entropy (Eq. 8).
 
 All functions are elementwise over NumPy arrays of any shape (cells, copies × cells, ...).
 """
@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["bayes_update", "entropy", "ascent"]
+__all__ = ["bayes_update", "entropy"]
 
 
 def bayes_update(b: np.ndarray, z: np.ndarray, p: float, clip: tuple[float, float]) -> np.ndarray:
@@ -36,8 +36,3 @@ def entropy(b: np.ndarray) -> np.ndarray:
     h = b * np.log2(b)
     h += c * np.log2(c)
     return -h
-
-
-def ascent(b: np.ndarray, k: np.ndarray | int, p_max: float, rate: float, clip: tuple[float, float]) -> np.ndarray:
-    """Eq. 15 as SPEC §2 reads it: ``clip(p_max + b * exp(-rate * k))``, k = steps since the first search."""
-    return np.clip(p_max + b * np.exp(-rate * np.asarray(k, dtype=np.float64)), clip[0], clip[1])

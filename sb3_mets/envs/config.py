@@ -1,4 +1,4 @@
-"""The METS-v0 scenario configuration: paper defaults (SPEC §1) and validation."""
+"""The METS-v1 scenario configuration: paper defaults (SPEC §1) and validation."""
 
 from __future__ import annotations
 
@@ -6,6 +6,8 @@ import dataclasses
 import numbers
 from dataclasses import dataclass
 from typing import Any
+
+from sb3_mets.envs.layout import ObservationLayout, StateLayout
 
 __all__ = ["METSConfig", "OBS_TYPES"]
 
@@ -44,10 +46,11 @@ class METSConfig:
     escape_move_prob: float = 0.8
     escape_detect_prob: float = 0.5
     sensor_p: float = 0.90
+    sensor_noise: bool = False
     prior: float = 0.5
     p_max: float = 0.5
     belief_clip: tuple[float, float] = (0.01, 0.99)
-    confirm_threshold: float = 0.95
+    confirm_threshold: float = 0.85
     d_safe: float = 1.0
     reward_weights: tuple[float, float, float] = (1.0, 0.2, 1.0)
     r_first: float = 5.0
@@ -106,19 +109,13 @@ class METSConfig:
 
     @property
     def obs_size(self) -> int:
-        """Length of the flat observation (Eq. 9, Eq. 16 with GCLA)."""
-        return (
-            self.n_cells
-            + self.lsfv_size**2
-            + (9 if self.gcla else 0)
-            + 2 * self.n_uavs
-            + (self.n_uavs if self.agent_id else 0)
-        )
+        """Length of the flat observation (Eq. 9, Eq. 16 with GCLA; its parts: :class:`ObservationLayout`)."""
+        return ObservationLayout.of(self).size
 
     @property
     def state_channels(self) -> int:
-        """Channels of the agent-specific global state image (SPEC §3)."""
-        return 7 + (1 if self.privileged_state else 0)
+        """Planes of the agent-specific global state image (SPEC §3; their names: :class:`StateLayout`)."""
+        return StateLayout.of(self).n_planes
 
     # ------------------------------------------------------------------ validation
     def _fail(self, key: str, allowed: str) -> None:
@@ -166,7 +163,7 @@ class METSConfig:
         for key in ("r_first", "r_again", "r_collision"):
             if not _is_real(getattr(self, key)):
                 self._fail(key, "a number")
-        for key in ("gcla", "privileged_state", "agent_id"):
+        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise"):
             if not isinstance(getattr(self, key), bool):
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:

@@ -1,4 +1,4 @@
-"""METS-v0 as a single-agent Gymnasium env over the joint action (what ``gymnasium.make("METS-v0")`` gives).
+"""METS-v1 as a single-agent Gymnasium env over the joint action (what ``gymnasium.make("METS-v1")`` gives).
 
 The team is one agent: observations are stacked per UAV, the action is one move per UAV, the reward is the
 shared reward of Eq. 10. Useful for centralized planners and Gymnasium tooling; the learners of this
@@ -15,7 +15,7 @@ from gymnasium import spaces
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import METSCore
-from sb3_mets.envs.mets_v0 import observation_space_for
+from sb3_mets.envs.mets_v1 import observation_space_for
 
 __all__ = ["METSJointEnv"]
 
@@ -54,12 +54,12 @@ class METSJointEnv(gym.Env):
         # the core's own generator, seeded from Gymnasium's so that seed=None continues the stream
         self.core.seed([int(self.np_random.integers(2**63 - 1))])
         self.core.reset()
-        self._history = [(self.core.uav_xy[0].copy(), self.core.target_xy[0].copy())]
+        self._history = [(self.core.uav_xy[0].copy(), self.core.targets.xy[0].copy())]
         return self._obs(), {}
 
     def step(self, action):
         reward, done = self.core.step(np.asarray(action).reshape(1, -1))
-        self._history.append((self.core.uav_xy[0].copy(), self.core.target_xy[0].copy()))
+        self._history.append((self.core.uav_xy[0].copy(), self.core.targets.xy[0].copy()))
         truncated = bool(done[0])
         info = self.core.metrics(0) if truncated else {}
         return self._obs(), float(reward[0]), False, truncated, info

@@ -1,4 +1,4 @@
-"""METS-v0 as a native SB3 VecEnv over the batched core (:class:`~sb3_mets.envs.batch_env.METSBatchEnv`,
+"""METS-v1 as a native SB3 VecEnv over the batched core (:class:`~sb3_mets.envs.batch_env.METSBatchEnv`,
 with SB3's ``VecEnv`` as base class, so that SB3's learners, wrappers and helpers take it as theirs)."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ __all__ = ["METSVecEnv"]
 
 
 class METSVecEnv(METSBatchEnv, VecEnv):
-    """``n_copies`` METS-v0 envs as one SB3 VecEnv of ``n_copies * n_uavs`` slots (parameter sharing).
+    """``n_copies`` METS-v1 envs as one SB3 VecEnv of ``n_copies * n_uavs`` slots (parameter sharing).
 
     Time-limit ends are reported as SB3 expects (``done`` with ``info["TimeLimit.truncated"] = True`` and
     ``info["terminal_observation"]``), the copy is reset at once, and the done slots' infos carry the

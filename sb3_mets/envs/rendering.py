@@ -39,7 +39,7 @@ class METSRenderer:
         fig = self.fig
         fig.clear()
         ax = fig.add_axes((0.06, 0.06, 0.68, 0.8))
-        belief = core.grid(core.belief)[i]
+        belief = core.grid(core.tepm.belief)[i]
         # belief shading: white = prior (unknown), blue = no target, red = target likely; y ("up") upward
         ax.imshow(
             belief.T, origin="lower", cmap="RdBu_r", vmin=0.0, vmax=1.0, alpha=0.55, extent=(-0.5, nx - 0.5, -0.5, ny - 0.5)
@@ -53,8 +53,8 @@ class METSRenderer:
         scanned = core.grid(core.scanned)[i]
         sx, sy = np.nonzero(~scanned)
         ax.scatter(sx, sy, s=4, c="0.6", marker=".", linewidths=0, label="not yet scanned")
-        true_obs = core.grid(core.true_obstacles)[i]
-        known = core.grid(core.known_obstacles)[i]
+        true_obs = core.grid(core.obstacles.true)[i]
+        known = core.grid(core.obstacles.known)[i]
         ox, oy = np.nonzero(true_obs & known)
         ax.scatter(ox, oy, marker="D", s=60, c="green", label="obstacle (known)")
         ux, uy = np.nonzero(true_obs & ~known)
@@ -68,9 +68,9 @@ class METSRenderer:
                 if moved.any():
                     ax.plot(path[:, 0], path[:, 1], color="orange", linewidth=1.2, alpha=0.9)
                     ax.scatter(path[0, 0], path[0, 1], marker="*", s=60, facecolors="none", edgecolors="orange")
-        txy = core.target_xy[i]
-        found = core.found[i]
-        escaping = core.target_state[i] == ESCAPING
+        txy = core.targets.xy[i]
+        found = core.targets.found[i]
+        escaping = core.targets.state[i] == ESCAPING
         for mask, colour, label in (
             (~found & ~escaping, "gold", "target (unfound)"),
             (found & ~escaping, "red", "target (found)"),

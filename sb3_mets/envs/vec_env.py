@@ -1,4 +1,4 @@
-"""The SB3 bridge: METS-v0 as a parameter-shared SB3 VecEnv, one slot per UAV.
+"""The SB3 bridge: METS-v1 as a parameter-shared SB3 VecEnv, one slot per UAV.
 
 :func:`make_vec_env` builds it natively (:class:`~sb3_mets.envs.native_vec_env.METSVecEnv`, the default,
 all copies in one batched core) or with SuperSuit (``vec_env="supersuit"``: one PettingZoo env per copy);
@@ -25,7 +25,7 @@ from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import METRIC_KEYS, check_actions
-from sb3_mets.envs.mets_v0 import METSParallelEnv
+from sb3_mets.envs.mets_v1 import METSParallelEnv
 
 __all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS"]
 
@@ -93,7 +93,7 @@ class METSVecMonitor(VecMonitor):
         self.n_agents = n_agents
         self._writer = None
         if filename is not None:  # ``append``: continue the file of an interrupted run instead of replacing it
-            header = {"t_start": self.t_start, "env_id": "METS-v0"}
+            header = {"t_start": self.t_start, "env_id": "METS-v1"}
             self._writer = ResultsWriter(filename, header=header, extra_keys=METRIC_KEYS, override_existing=not append)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
@@ -128,7 +128,7 @@ def make_vec_env(
     monitor_append: bool = False,
     **kwargs: Any,
 ):
-    """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v0 envs: ``n_copies * n_uavs`` slots, the UAVs of a
+    """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v1 envs: ``n_copies * n_uavs`` slots, the UAVs of a
     copy in consecutive slots.
 
     :param n_copies: env copies

@@ -92,9 +92,9 @@ def plot_curves(
 def plot_snapshots(policy: Any, env_kwargs: dict, seed: int, path: str, steps=(1, 10, 30, 50), title: str = "") -> str:
     """Fig. 10: one episode (seed ``seed``, deterministic) drawn after the given steps."""
     from sb3_mets.enjoy import _batch
-    from sb3_mets.envs import mets_v0
+    from sb3_mets.envs import mets_v1
 
-    env = mets_v0.parallel_env(render_mode="rgb_array", **env_kwargs)
+    env = mets_v1.parallel_env(render_mode="rgb_array", **env_kwargs)
     obs, _ = env.reset(seed=seed)
     agents = list(env.possible_agents)
     wanted = [s for s in steps if s <= env.config.max_steps]

@@ -16,12 +16,12 @@ from sb3_mets.common.io import write_json
 
 __all__ = ["TrainJob", "EvalJob", "run_local", "run_ray", "run_jobs"]
 
-ENV_ID = "METS-v0"
+ENV_ID = "METS-v1"
 
 
 @dataclass(frozen=True)
 class TrainJob:
-    """``python -m sb3_mets.train`` for one algorithm and seed, into ``out/runs/seed_S/ALGO/METS-v0_1``.
+    """``python -m sb3_mets.train`` for one algorithm and seed, into ``out/runs/seed_S/ALGO/METS-v1_1``.
 
     A finished training leaves ``done.json`` in its run folder and is reused; an unfinished one (no
     ``done.json``: interrupted, crashed) is removed and trained again from the start.

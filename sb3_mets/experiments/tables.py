@@ -11,13 +11,15 @@ from sb3_mets.common.io import write_csv, write_text
 
 __all__ = ["Table", "TABLE2_METRICS", "TABLE4_METRICS", "LABELS"]
 
-#: Table 2's (and 3's, 6's) columns: metric key -> the paper's heading
+#: Table 2's (and 3's, 6's) columns: metric key -> the paper's heading; escapes (the ceiling of re-searches)
+#: is ours
 TABLE2_METRICS = {
     "episode_reward": "Average Reward",
     "coverage_rate": "Area Coverage Rate",
     "collisions": "Number of Collisions",
     "first_searches": "Number of Target Initial Searches",
     "searches_again": "Number of Target Re-Searches",
+    "escapes": "Number of Target Escapes",
 }
 #: Table 4's: the repeat ratio in place of collisions
 TABLE4_METRICS = {
@@ -26,6 +28,7 @@ TABLE4_METRICS = {
     "repeat_ratio": "Percentage of Initial Repeat Target Searches",
     "first_searches": "Number of Target Initial Searches",
     "searches_again": "Number of Target Re-Searches",
+    "escapes": "Number of Target Escapes",
 }
 #: row names as the paper writes them
 LABELS = {

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from sb3_mets.envs.belief import entropy
-from sb3_mets.envs.core import ACTION_DELTAS, _neighbour_table, _offsets_disc
+from sb3_mets.envs.geometry import ACTION_DELTAS, GridGeometry
 from sb3_mets.heuristics.base import HeuristicPolicy
 
 __all__ = ["GreedyEntropy"]
@@ -29,10 +29,9 @@ class GreedyEntropy(HeuristicPolicy):
     def __init__(self, env: Any) -> None:
         super().__init__(env)
         cfg = self.config
-        nx, ny = cfg.grid_size
-        self._disc = _neighbour_table(nx, ny, _offsets_disc(cfg.detect_radius))  # footprint of each cell
-        xs, ys = np.divmod(np.arange(nx * ny), ny)
-        self._xy = np.stack([xs, ys], axis=1)
+        geometry = GridGeometry(cfg)
+        self._disc = geometry.scan_disc  # footprint of each cell
+        self._xy = geometry.cell_xy
         self._half = cfg.obstacle_radius
         self._win = 2 * cfg.obstacle_radius + 1
 
@@ -44,9 +43,9 @@ class GreedyEntropy(HeuristicPolicy):
         C = nx * ny
         teams = flat.reshape(-1, U, flat.shape[1])
         n = len(teams)
-        own = self.layout.cells(flat, self.layout.own).reshape(n, U, 2)
-        h = np.append(entropy(teams[:, 0, self.layout.belief]), np.zeros((n, 1)), axis=1)  # (n, C + 1), sink 0
-        lsfv = teams[:, :, self.layout.lsfv].reshape(n, U, self._win, self._win)
+        own = self._cells(flat, "own_cell").reshape(n, U, 2)
+        h = np.append(entropy(teams[:, 0, self.layout["belief"]]), np.zeros((n, 1)), axis=1)  # (n, C + 1), sink 0
+        lsfv = teams[:, :, self.layout["lsfv"]].reshape(n, U, self._win, self._win)
         actions = np.zeros((n, U), dtype=np.int64)
         for u in range(U):
             nxt = np.clip(own[:, u, None, :] + ACTION_DELTAS[None], 0, [nx - 1, ny - 1])  # (n, 9, 2)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.envs.core import ACTION_DELTAS
+from sb3_mets.envs.geometry import ACTION_DELTAS
 from sb3_mets.heuristics.base import HeuristicPolicy
 
 __all__ = ["Lawnmower", "lawnmower_paths"]
@@ -56,9 +56,9 @@ class Lawnmower(HeuristicPolicy):
             raise ValueError(f"{len(flat)} observations are not whole teams of {U} UAVs (one slot per UAV, by copy).")
         if self._progress is None or len(self._progress) != len(flat):
             self._progress = np.zeros(len(flat), dtype=np.int64)
-        fresh = np.all(flat[:, self.layout.belief] == np.float32(self.config.prior), axis=1)
+        fresh = np.all(flat[:, self.layout["belief"]] == np.float32(self.config.prior), axis=1)
         self._progress[fresh] = 0
-        own = self.layout.cells(flat, self.layout.own)[:, 0]
+        own = self._cells(flat, "own_cell")[:, 0]
         actions = np.full(len(flat), 8, dtype=np.int64)
         for slot in range(len(flat)):
             path = self.paths[slot % U]

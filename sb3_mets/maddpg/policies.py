@@ -14,7 +14,7 @@ from torch.nn import functional as F
 
 from sb3_mets.common.mlp import StateEncoder, mlp
 from sb3_mets.common.policies import SharedAgentPolicy, obs_part
-from sb3_mets.common.team_state import team_state
+from sb3_mets.common.team_state import team_state, team_state_shape
 
 __all__ = ["CentralCritic", "MADDPGPolicy", "gumbel_softmax_actions"]
 
@@ -79,10 +79,10 @@ class MADDPGPolicy(SharedAgentPolicy):
         self.n_critics, self.critic_lr_scale = n_critics, critic_lr_scale
         self.critic_net_arch = [64, 64] if critic_net_arch is None else list(critic_net_arch)
         n_actions = int(action_space.n)
-        c, h, w = observation_space["state"].shape
+        team_shape = team_state_shape(observation_space["state"].shape)
         self.actor = mlp(self.obs_size, self.net_arch, n_actions, normalize_input)
         self.critics = nn.ModuleList(
-            CentralCritic((c - 1, h, w), n_agents, n_actions, self.critic_net_arch) for _ in range(n_critics)
+            CentralCritic(team_shape, n_agents, n_actions, self.critic_net_arch) for _ in range(n_critics)
         )
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critics_target = copy.deepcopy(self.critics).requires_grad_(False)

@@ -18,7 +18,7 @@ from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
 from sb3_mets.common.mlp import run_layers
 from sb3_mets.common.noisy import reset_noise
 from sb3_mets.common.policies import ObsActorMixin, obs_part
-from sb3_mets.common.team_state import team_state
+from sb3_mets.common.team_state import team_state, team_state_shape
 from sb3_mets.common.value_norm import ValueNorm
 
 __all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "sample_categorical"]
@@ -126,8 +126,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
             self.critic_extractor_class = CRITIC_EXTRACTORS[self.critic_extractor_class]
         state_space = self.observation_space["state"]
         if self.team_critic:  # "this UAV" + "other UAVs" -> "UAVs" (see critic_input)
-            c, h, w = state_space.shape
-            state_space = spaces.Box(0.0, 1.0, (c - 1, h, w), dtype=np.float32)
+            state_space = spaces.Box(0.0, 1.0, team_state_shape(state_space.shape), dtype=np.float32)
         #: what the critic reads (see critic_input); the rollout buffer keeps these images
         self.critic_input_space = state_space
         self.critic_extractor = self.critic_extractor_class(state_space, **self.critic_extractor_kwargs)
@@ -218,7 +217,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
 
     def critic_input(self, state_obs: th.Tensor) -> th.Tensor:
         """The critic's image from an agent-specific state image (..., C, H, W): unchanged, or with a team
-        critic, planes 3 ("this UAV") and 4 ("the other UAVs", SPEC §3) merged into one "UAVs" plane."""
+        critic, the planes "this UAV" and "the other UAVs" merged into one "UAVs" plane (:func:`team_state`)."""
         return team_state(state_obs) if self.team_critic else state_obs.float()
 
     def critic_values(self, state_obs: th.Tensor, critic_state: th.Tensor | None, episode_starts: th.Tensor | None):

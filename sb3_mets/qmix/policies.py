@@ -9,7 +9,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from sb3_mets.common.mlp import StateEncoder
-from sb3_mets.common.team_state import team_state
+from sb3_mets.common.team_state import team_state, team_state_shape
 from sb3_mets.iql.policies import AgentQPolicy
 
 __all__ = ["QMixer", "QMIXPolicy"]
@@ -56,8 +56,8 @@ class QMIXPolicy(AgentQPolicy):
         super().__init__(*args, **kwargs)
 
     def _build_extra(self) -> None:
-        c, h, w = self.observation_space["state"].shape
-        self.mixer = QMixer(self.n_agents, (c - 1, h, w), self.mixer_embed_dim, self.hypernet_dim)
+        team_shape = team_state_shape(self.observation_space["state"].shape)
+        self.mixer = QMixer(self.n_agents, team_shape, self.mixer_embed_dim, self.hypernet_dim)
 
     def _copy_extra_targets(self) -> None:
         self.mixer_target = copy.deepcopy(self.mixer)

@@ -1,9 +1,9 @@
-"""METS-v0: the multi-UAV escape target search scenario as a PettingZoo ParallelEnv.
+"""METS-v1: the multi-UAV escape target search scenario as a PettingZoo ParallelEnv.
 
 The env is a view of a one-copy :class:`~sb3_mets.envs.core.METSCore`; every mechanic lives there.
 
->>> from sb3_mets.envs import mets_v0
->>> env = mets_v0.parallel_env(gcla=True)
+>>> from sb3_mets.envs import mets_v1
+>>> env = mets_v1.parallel_env(gcla=True)
 >>> obs, infos = env.reset(seed=1)
 """
 
@@ -18,6 +18,7 @@ from pettingzoo import ParallelEnv
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import CopyViews, METSCore
+from sb3_mets.envs.layout import StateLayout
 
 __all__ = ["parallel_env", "raw_env", "env", "METSParallelEnv", "observation_space_for", "state_space_for"]
 
@@ -32,9 +33,10 @@ def observation_space_for(config: METSConfig) -> spaces.Space:
 
 
 def state_space_for(config: METSConfig) -> spaces.Box:
-    """The space of ``state()``: the shared global planes (see :meth:`METSCore.shared_state`)."""
-    planes = 6 + (1 if config.privileged_state else 0)
-    return spaces.Box(low=0.0, high=float(max(config.n_uavs, 1)), shape=(planes, *config.grid_size), dtype=np.float32)
+    """The space of ``state()``: the team's planes (``StateLayout.of(config, team=True)``, see
+    :meth:`METSCore.shared_state`)."""
+    planes = StateLayout.of(config, team=True).n_planes
+    return spaces.Box(low=0.0, high=1.0, shape=(planes, *config.grid_size), dtype=np.float32)
 
 
 class METSParallelEnv(CopyViews, ParallelEnv):
@@ -48,7 +50,7 @@ class METSParallelEnv(CopyViews, ParallelEnv):
     :param config: a :class:`METSConfig`; or give its values as keyword arguments
     """
 
-    metadata = {"name": "mets_v0", "render_modes": ["human", "rgb_array"], "render_fps": 4, "is_parallelizable": True}
+    metadata = {"name": "mets_v1", "render_modes": ["human", "rgb_array"], "render_fps": 4, "is_parallelizable": True}
     copy_index = 0
 
     def __init__(self, render_mode: str | None = None, config: METSConfig | None = None, **kwargs: Any) -> None:
@@ -131,7 +133,7 @@ class METSParallelEnv(CopyViews, ParallelEnv):
 
     def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
         c = self.core
-        return c.uav_xy[0].copy(), c.target_xy[0].copy()
+        return c.uav_xy[0].copy(), c.targets.xy[0].copy()
 
     def render(self):
         if self.render_mode is None:
@@ -143,7 +145,8 @@ class METSParallelEnv(CopyViews, ParallelEnv):
 
         if self._renderer is None:
             self._renderer = METSRenderer(self.config, human=self.render_mode == "human")
-        return self._renderer.draw(self.core, 0, self._history)
+        image = self._renderer.draw(self.core, 0, self._history)
+        return None if self.render_mode == "human" else image  # "human" shows the picture and returns nothing
 
     def close(self) -> None:
         if self._renderer is not None:
@@ -152,12 +155,12 @@ class METSParallelEnv(CopyViews, ParallelEnv):
 
 
 def raw_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
-    """The unwrapped METS-v0 parallel env."""
+    """The unwrapped METS-v1 parallel env."""
     return METSParallelEnv(render_mode=render_mode, **kwargs)
 
 
 def parallel_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
-    """The METS-v0 parallel env, made from config keywords (SPEC §1), e.g. ``parallel_env(gcla=True)``."""
+    """The METS-v1 parallel env, made from config keywords (SPEC §1), e.g. ``parallel_env(gcla=True)``."""
     return raw_env(render_mode=render_mode, **kwargs)
 
 

@@ -1,0 +1,162 @@
+"""The target existence probability map (TEPM) of every copy, with what the observations read from it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sb3_mets.envs.belief import bayes_update, entropy
+from sb3_mets.envs.geometry import GridGeometry
+
+__all__ = ["TEPM"]
+
+
+class TEPM:
+    """b_{x,y} of ``n_copies`` copies, (n_copies, cells + 1) (the last column is the sink, never read).
+
+    It owns what is derived from b and keeps it in step in one place, :meth:`_refresh`: ``belief32`` (b as
+    the observations carry it, float32), ``entropy`` (H(b), Eq. 8) and the LSFV map (H(b), or −1 for known
+    obstacles and off the map). The LSFV map is padded by the window's half-width with −1, so that each
+    UAV's window is a slice of it (:meth:`windows`). Beliefs change through :meth:`scan` (Eq. 2) and
+    :meth:`relax` (Eq. 15); obstacles become −1 through :meth:`mark_obstacles`.
+
+    :param known: the obstacle maps' ``known`` array (n_copies, cells + 1), read where the LSFV is written
+    """
+
+    def __init__(self, config, geometry: GridGeometry, n_copies: int, known: np.ndarray) -> None:
+        self.config, self.geometry = config, geometry
+        self.n_copies = B = n_copies
+        C = geometry.n_cells
+        self.belief = np.full((B, C + 1), config.prior)
+        self.belief32 = self.belief.astype(np.float32)
+        self.entropy = np.zeros((B, C + 1))
+        #: b > ε, as of the last event check (the core's, SPEC §2 phase 4)
+        self.above = np.zeros((B, C + 1), dtype=bool)
+        self._known = known
+        p = self._pad = max(config.obstacle_radius, 1)
+        nx, ny = config.grid_size
+        self.lsfv_padded = np.full((B, nx + 2 * p, ny + 2 * p), -1.0, dtype=np.float32)
+        self._pad_stride = (nx + 2 * p) * (ny + 2 * p)
+        xs, ys = np.divmod(np.arange(C), ny)
+        self._pad_of = np.append((xs + p) * (ny + 2 * p) + ys + p, 0).astype(np.intp)  # cell -> padded; sink -> a border
+        self._pad_row = np.arange(B) * self._pad_stride
+        self._scan_pad = self._pad_of[geometry.scan_disc]  # (cells, disc): the scan discs, in padded indices
+        self._row_start = (np.arange(B) * (C + 1))[:, None]
+        sensor_p = config.sensor_p
+        self._degenerate = not 1e-9 < sensor_p < 1 - 1e-9  # the likelihood ratio of Eq. 2 over/underflows there
+        self._lr = (1.0, 1.0) if self._degenerate else ((1 - sensor_p) / sensor_p, sensor_p / (1 - sensor_p))
+        self._clip = config.belief_clip
+        self._make_views()
+
+    def _make_views(self) -> None:
+        """Flat views (rebuilt after unpickling, which would split them from their arrays): 1-D fancy indexing
+        costs much less than 2-D, and the scans run every step."""
+        self.flat = self.belief.reshape(-1)
+        self.above_flat = self.above.reshape(-1)
+        self._belief32_flat = self.belief32.reshape(-1)
+        self._entropy_flat = self.entropy.reshape(-1)
+        self._known_flat = self._known.reshape(-1)
+        self._lsfv_flat = self.lsfv_padded.reshape(-1)
+        p, r, (nx, ny) = self._pad, self.config.obstacle_radius, self.config.grid_size
+        self._lsfv_interior = self.lsfv_padded[:, p : p + nx, p : p + ny]
+        # every (2r+1)² window of the padded map, by its centre cell: windows[b, x, y] is the LSFV at (x, y)
+        self._windows = np.lib.stride_tricks.sliding_window_view(self.lsfv_padded, (2 * r + 1,) * 2, axis=(1, 2))[
+            :, p - r :, p - r :
+        ]
+
+    def __getstate__(self) -> dict:
+        views = (
+            "flat",
+            "above_flat",
+            "_belief32_flat",
+            "_entropy_flat",
+            "_known_flat",
+            "_lsfv_flat",
+            "_lsfv_interior",
+            "_windows",
+        )
+        return {k: v for k, v in self.__dict__.items() if k not in views}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._make_views()
+
+    # ------------------------------------------------------------------ changes of b
+    def reset(self, idx: np.ndarray) -> None:
+        """b = prior in copies ``idx``, and everything derived from it."""
+        self.belief[idx] = self.config.prior
+        self.belief32[idx] = self.config.prior
+        self.entropy[idx] = float(entropy(np.float64(self.config.prior)))
+        self.above[idx] = self.config.prior > self.config.confirm_threshold
+        self.redraw_lsfv(idx)
+
+    def redraw_lsfv(self, idx: np.ndarray) -> None:
+        """The whole LSFV map of copies ``idx``, from H(b) and the known obstacles."""
+        C = self.geometry.n_cells
+        if len(idx) == self.n_copies and (idx == np.arange(self.n_copies)).all():
+            idx = slice(None)  # every copy (a reset of the native VecEnv): slices, not fancy indexing
+        values = np.where(self._known[idx, :C], -1.0, self.entropy[idx, :C])
+        self._lsfv_interior[idx] = values.reshape(-1, *self.config.grid_size)
+
+    def scan(self, uav_cell: np.ndarray, draws: np.ndarray, report_prob: np.ndarray) -> np.ndarray:
+        """SPEC §2 phase 3: every UAV at ``uav_cell`` (n_copies, n_uavs) scans each cell of its disc once. The
+        report z is "target" where the cell's ``report_prob`` (n_copies, cells + 1) exceeds its uniform draw
+        (``draws``, (n_copies, n_uavs · disc), UAV-major). Eq. 2 updates b UAV by UAV, so that two UAVs over
+        one cell give two updates: p_s = p for a "target" report and 1 − p for "no target"; then b is clipped
+        to ``belief_clip``. Returns the flat cells scanned, (n_copies · n_uavs · disc,)."""
+        cells = self.geometry.scan_disc[uav_cell] + self._row_start[:, :, None]  # (B, U, D) flat
+        z = draws.reshape(cells.shape) < report_prob.reshape(-1)[cells]
+        lo, hi = self._clip
+        b = self.flat
+        if self._degenerate:
+            for u in range(cells.shape[1]):
+                b[cells[:, u]] = bayes_update(b[cells[:, u]], z[:, u], self.config.sensor_p, self._clip)
+        else:  # Eq. 2 as a likelihood ratio: b' = b / (b + LR (1 - b)), LR = (1 - p_s) / p_s
+            lr = np.where(z, self._lr[0], self._lr[1])
+            for u in range(cells.shape[1]):
+                idx = cells[:, u]
+                prior = b[idx]
+                post = 1.0 - prior
+                post *= lr[:, u]
+                post += prior
+                np.divide(prior, post, out=post)
+                b[idx] = np.minimum(np.maximum(post, lo, out=post), hi, out=post)
+        flat = cells.reshape(-1)
+        self._refresh(flat, (self._scan_pad[uav_cell] + self._pad_row[:, None, None]).reshape(-1))
+        return flat
+
+    def relax(self, rows: np.ndarray, area: np.ndarray, factor: np.ndarray) -> np.ndarray:
+        """Eq. 15 as SPEC §2 reads it, on the cells ``area`` (k, A) of copies ``rows`` (k,):
+        b ← p_max + (b − p_max) · ``factor`` (k,), then clipped; a factor in [0, 1] keeps b between its
+        value and p_max. Returns the flat cells changed."""
+        flat = (area + (rows * (self.geometry.n_cells + 1))[:, None]).reshape(-1)
+        p_max, (lo, hi) = self.config.p_max, self._clip
+        post = p_max + (self.flat[flat] - p_max) * np.repeat(factor, area.shape[1])
+        self.flat[flat] = np.clip(post, lo, hi)
+        self._refresh(flat)
+        return flat
+
+    def mark_obstacles(self, rows: np.ndarray, cells: np.ndarray) -> None:
+        """The LSFV shows −1 on newly known obstacle ``cells`` of copies ``rows``."""
+        self._lsfv_flat[self._pad_row[rows] + self._pad_of[cells]] = -1.0
+
+    def _refresh(self, flat: np.ndarray, padded: np.ndarray | None = None) -> None:
+        """belief32, H(b) and the LSFV at the flat cells whose b changed (the one place they are written);
+        ``padded``: the same cells' indices in the padded LSFV map, where the caller has them."""
+        b = self.flat[flat]
+        self._belief32_flat[flat] = b
+        h = entropy(b)
+        self._entropy_flat[flat] = h
+        if padded is None:
+            rows, cells = np.divmod(flat, self.geometry.n_cells + 1)
+            padded = self._pad_row[rows] + self._pad_of[cells]
+        self._lsfv_flat[padded] = np.where(self._known_flat[flat], -1.0, h)
+
+    # ------------------------------------------------------------------ reads
+    def total_entropy(self) -> np.ndarray:
+        """Σ_cells H(b) per copy (Eq. 13's sums), in bits."""
+        return self.entropy[:, : self.geometry.n_cells].sum(axis=1)
+
+    def windows(self, uav_xy: np.ndarray) -> np.ndarray:
+        """The LSFV window of every UAV, (n_copies, n_uavs, (2 n_o + 1)²), one strided copy."""
+        B, U = uav_xy.shape[:2]
+        return self._windows[np.arange(B)[:, None], uav_xy[..., 0], uav_xy[..., 1]].reshape(B, U, -1)
