@@ -1,7 +1,7 @@
 """Train ETS-MAPPO from Python in a few lines, save it, and evaluate it over team episodes."""
 
 from sb3_mets.common.callbacks import METSMetricsCallback
-from sb3_mets.common.evaluation import evaluate_team, summarize
+from sb3_mets.common.runs import evaluate_team, summarize
 from sb3_mets.envs import make_vec_env
 from sb3_mets.mappo import ETSMAPPO
 

@@ -1,7 +1,14 @@
-"""sb3_mets: multi-UAV escape target search (ETS-MAPPO) for the Stable-Baselines3 ecosystem."""
+"""sb3_mets: multi-UAV escape target search (ETS-MAPPO) for the Stable-Baselines3 ecosystem.
+
+The env is imported here (``import sb3_mets`` registers METS-v1 and needs no torch); the algorithms, the planners
+and ``make_vec_env`` are public names resolved on first use, as sb3-contrib gives them::
+
+    from sb3_mets import ETSMAPPO, QMIX, GreedyEntropy, make_vec_env
+"""
 
 from __future__ import annotations
 
+import importlib
 from typing import Any
 
 from sb3_mets.envs import METSConfig, make, parallel_env, register_envs
@@ -9,13 +16,33 @@ from sb3_mets.version import __version__
 
 register_envs()
 
+#: public name -> the module that defines it (imported on first use: SB3, and so torch, only when asked for)
+_LAZY = {
+    "MAPPO": "sb3_mets.mappo",
+    "STEEMAPPO": "sb3_mets.mappo",
+    "GCLAMAPPO": "sb3_mets.mappo",
+    "ETSMAPPO": "sb3_mets.mappo",
+    "QMIX": "sb3_mets.qmix",
+    "IQL": "sb3_mets.iql",
+    "MADDPG": "sb3_mets.maddpg",
+    "MATD3": "sb3_mets.maddpg",
+    "RandomPolicy": "sb3_mets.heuristics",
+    "Lawnmower": "sb3_mets.heuristics",
+    "GreedyEntropy": "sb3_mets.heuristics",
+    "make_vec_env": "sb3_mets.envs",
+}
+
 
 def __getattr__(name: str) -> Any:
-    if name == "make_vec_env":  # imported on first use: SB3 (and so torch) is not needed by the env alone
-        from sb3_mets.envs import make_vec_env
-
-        return make_vec_env
+    if name in _LAZY:
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value  # resolved once
+        return value
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["METSConfig", "make", "make_vec_env", "parallel_env", "__version__"]
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_LAZY})
+
+
+__all__ = ["METSConfig", "make", "parallel_env", "__version__", *_LAZY]

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import time
@@ -27,7 +26,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.common.cli import StoreDict
+from sb3_mets.common.cli import StoreDict, parse_policy_kwargs
+from sb3_mets.common.measure import bench_latency, machine_info
 
 
 def _pin(cores: int) -> str:
@@ -37,29 +37,6 @@ def _pin(cores: int) -> str:
         return f"pinned to core(s) {sorted(os.sched_getaffinity(0))}"
     except (AttributeError, OSError):
         return "not pinned (no sched_setaffinity here)"
-
-
-def machine_info() -> dict[str, Any]:
-    import gymnasium
-    import pettingzoo
-    import stable_baselines3
-    import supersuit
-    import torch
-
-    import sb3_mets
-
-    return {
-        "cpu_count": os.cpu_count(),
-        "processor": platform.processor() or platform.machine(),
-        "python": platform.python_version(),
-        "numpy": np.__version__,
-        "torch": torch.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "gymnasium": gymnasium.__version__,
-        "pettingzoo": pettingzoo.__version__,
-        "supersuit": getattr(supersuit, "__version__", "?"),
-        "sb3_mets": sb3_mets.__version__,
-    }
 
 
 def _median_rate(run_once: Callable[[], tuple[int, float]], repeats: int) -> tuple[float, list[float]]:
@@ -208,8 +185,8 @@ def _zoo_hyperparams(algo: str) -> dict[str, Any]:
         hp = dict(yaml.safe_load(f)["METS-v1"])
     for key in ("n_timesteps",):
         hp.pop(key, None)
-    if isinstance(hp.get("policy_kwargs"), str):
-        hp["policy_kwargs"] = eval(hp["policy_kwargs"])  # the Zoo's convention for policy_kwargs strings
+    if isinstance(hp.get("policy_kwargs"), str):  # the Zoo's convention for policy_kwargs strings, read as the CLI does
+        hp["policy_kwargs"] = parse_policy_kwargs(hp["policy_kwargs"])
     return hp
 
 
@@ -322,38 +299,6 @@ def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=(
             f"env that cost nothing at most {ss['seconds'] / learner:.2f}x (Amdahl: the learner's share bounds it)"
         )
     return rows
-
-
-def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = False) -> float:
-    """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, of a saved and loaded
-    ETS-MAPPO model (or, with ``onnx``, of its actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor`)."""
-    import os
-
-    import torch as th
-
-    from sb3_mets.envs import make_vec_env
-    from sb3_mets.mappo import ETSMAPPO
-
-    venv = make_vec_env(1, seed=0, obs_type="dict", gcla=True, n_uavs=n_uavs, grid_size=(grid, grid))
-    path = os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.zip")
-    ETSMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(path)
-    model = ETSMAPPO.load(path, device="cpu")
-    obs = venv.reset()
-    one = {"obs": obs["obs"][0], "state": obs["state"][0]}  # one UAV's observation
-    if onnx:
-        from sb3_mets.deploy import OnnxActor
-        from sb3_mets.export import export_actor
-
-        onnx_path, _ = export_actor(model, os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.onnx"), "ets_mappo", model.env_config)
-        model, one = OnnxActor(onnx_path), one["obs"]
-    times = []
-    with th.inference_mode():
-        for _ in range(calls):
-            t0 = time.perf_counter()
-            model.predict(one, deterministic=True)
-            times.append(time.perf_counter() - t0)
-    venv.close()
-    return statistics.median(times)
 
 
 def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:

@@ -14,8 +14,7 @@ import os
 import sys
 
 from sb3_mets.common.cli import CLIError, StoreDict
-from sb3_mets.common.evaluation import report_lines
-from sb3_mets.enjoy import fly, load_policy
+from sb3_mets.common.runs import fly, load_policy, record_flight, report_lines
 from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
 
@@ -24,7 +23,11 @@ def run(policy: str, episodes: int, seed: int, out: str, env_kwargs: dict) -> li
     """Fly planner ``policy`` for ``episodes`` episodes (seeds ``seed + i``); the first one's last step goes
     to ``out/final_state.png``. Returns the episodes' metrics."""
     planner, kwargs = load_policy(policy, None, env_kwargs, seed=seed)
-    return fly(planner, kwargs, episodes, seed, picture=os.path.join(out, "final_state.png"))
+    results = fly(planner, kwargs, episodes, seed)
+    if policy == "random":  # the picture is of the first episode: the random planner's stream from its start
+        planner, kwargs = load_policy(policy, None, env_kwargs, seed=seed)
+    record_flight(planner, kwargs, seed, picture=os.path.join(out, "final_state.png"), steps=())
+    return results
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -16,62 +16,12 @@ likely ones: the same command gives the same figures.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
-from typing import Any
 
-import numpy as np
+from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
 
-from sb3_mets.common.cli import CLIError
-from sb3_mets.common.evaluation import mean_ci
-from sb3_mets.envs import METRIC_KEYS
-
-__all__ = ["evaluate", "summary_rows", "write_evaluation", "main"]
-
-SUMMARY_FIELDS = ["metric", "mean", "std", "ci95", "episodes"]
-
-
-def evaluate(policy: Any, env_kwargs: dict, episodes: int, seed: int, deterministic: bool = True) -> list[dict]:
-    """The metrics of ``episodes`` episodes (seeds ``seed + i``) flown by ``policy`` (a model or planner)."""
-    from sb3_mets.enjoy import fly
-
-    return [{k: float(r[k]) for k in METRIC_KEYS} for r in fly(policy, env_kwargs, episodes, seed, deterministic)]
-
-
-def summary_rows(results: list[dict]) -> list[dict[str, Any]]:
-    rows = []
-    for k in METRIC_KEYS:
-        mean, std, ci = mean_ci([r[k] for r in results])
-        rows.append({"metric": k, "mean": mean, "std": std, "ci95": ci, "episodes": len(results)})
-    return rows
-
-
-def write_evaluation(prefix: str, results: list[dict], meta: dict[str, Any]) -> list[str]:
-    """Write ``prefix``.csv, ``prefix``_episodes.csv and ``prefix``.json (atomically); returns their paths."""
-    from sb3_mets.common.io import write_csv, write_json
-
-    summary = summary_rows(results)
-    paths = [f"{prefix}.csv", f"{prefix}_episodes.csv", f"{prefix}.json"]
-    write_csv(paths[0], summary, SUMMARY_FIELDS)
-    episodes = [{"episode": i, "seed": meta["seed"] + i, **r} for i, r in enumerate(results)]
-    write_csv(paths[1], episodes, ["episode", "seed", *METRIC_KEYS])
-    data = {**meta, "summary": {r["metric"]: {k: r[k] for k in ("mean", "std", "ci95")} for r in summary}}
-    data["per_episode"] = episodes
-    write_json(paths[2], _json_safe(data))
-    return paths
-
-
-def _json_safe(x):
-    if isinstance(x, dict):
-        return {str(k): _json_safe(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    if isinstance(x, (np.floating, np.integer)):
-        return _json_safe(x.item())
-    return x
+__all__ = ["default_prefix", "main"]
 
 
 def default_prefix(algo: str, model_path: str | None, seed: int, env_kwargs: dict) -> str:
@@ -82,7 +32,7 @@ def default_prefix(algo: str, model_path: str | None, seed: int, env_kwargs: dic
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.enjoy import add_policy_arguments, policy_from_arguments
+    from sb3_mets.common.runs import fly, report_lines, write_evaluation
 
     parser = argparse.ArgumentParser(prog="python -m sb3_mets.evaluate", description=__doc__.split("\n")[0])
     add_policy_arguments(parser, episodes=20)
@@ -90,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         policy, env_kwargs, model_path = policy_from_arguments(parser, args)
-        results = evaluate(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
+        results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
         prefix = args.out or default_prefix(args.algo, model_path, args.seed, args.env_kwargs)
         meta = {
             "algo": args.algo,
@@ -108,8 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         f"{args.algo} ({model_path or 'planner'}) on METS-v1, {args.episodes} episodes from seed {args.seed}, "
         f"{'stochastic' if args.stochastic else 'deterministic'}: mean ± std (95% CI half-width of the mean)"
     )
-    for row in summary_rows(results):
-        print(f"  {row['metric']:19s} {row['mean']:9.3f} ± {row['std']:7.3f}   (± {row['ci95']:.3f})")
+    print("\n".join(report_lines(results, episodes=False, ci=True)))
     print("wrote " + ", ".join(paths))
     return 0
 

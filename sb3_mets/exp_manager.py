@@ -9,30 +9,44 @@ What differs from the RL Zoo, and why:
 - configs are read from this project's ``zoo_configs/`` and checked, with clear errors, before any log
   folder is made;
 - evaluation counts team episodes and logs the METS metrics; the logger writes stdout, CSV
-  (``progress.csv``) and, with ``-tb``, TensorBoard.
+  (``progress.csv``) and, with ``-tb``, TensorBoard;
+- a run folder can be resumed (``resume_run``): its model, timestep count, schedules and logs go on;
+- Optuna trials sample our search spaces (``sb3_mets.hpo``) and maximize a METS metric (``optimize_metric``).
+
+rl_zoo3 looks the algorithm classes up in its module-level ``rl_zoo3.utils.ALGOS`` dict (``setup_experiment``
+builds ``ALGOS[algo](...)``, ``_load_pretrained_agent`` calls ``ALGOS[algo].load``) and takes no argument for
+them: the sb3_mets learners are added to it here, once, when this module is imported. Nothing else of
+rl_zoo3's is patched.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
+import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import yaml
 from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
 from stable_baselines3.common.logger import make_output_format
 from stable_baselines3.common.utils import ConstantSchedule, configure_logger
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_mets.algos import ALGO_ENV_KWARGS
+from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
 from sb3_mets.common.callbacks import METSEvalCallback, METSMetricsCallback
-from sb3_mets.common.cli import CLIError
+from sb3_mets.common.cli import CLIError, parse_policy_kwargs
 from sb3_mets.common.progress_log import ContinuedCSVOutputFormat
 from sb3_mets.envs import METSConfig, make_vec_env
 
 __all__ = ["METSExperimentManager", "default_config_path", "EVAL_SEED_OFFSET"]
+
+# the one addition to rl_zoo3's tables (see the module docstring); none of our names is one of rl_zoo3's
+ZOO_ALGOS.update(ALGOS)
 
 #: evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``: other layouts than training's first ones
 EVAL_SEED_OFFSET = 100_000
@@ -104,21 +118,28 @@ def default_config_path(algo: str) -> str:
 
 
 class METSExperimentManager(ExperimentManager):
-    """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v1."""
+    """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v1.
 
-    #: the manager made last (the training CLI reads its run folder after training)
-    last: METSExperimentManager | None = None
-    #: how VecEnvs are built: "native" or "supersuit" (``make_vec_env``'s ``vec_env``)
-    vec_env_kind: str = "native"
-    #: a run folder to continue (``--resume``): its model, timestep count, schedules and logs
-    resume_run: str | None = None
-    #: what an Optuna trial maximizes (``--optimize-metric``): a METS metric's mean over evaluation episodes
-    optimize_metric: str = "episode_reward"
+    :param vec_env_kind: how VecEnvs are built: "native" or "supersuit" (``make_vec_env``'s ``vec_env``)
+    :param resume_run: a run folder to continue (``--resume``): its model, timestep count, schedules and logs
+    :param optimize_metric: what an Optuna trial maximizes: a METS metric's mean over the evaluation episodes
+    Other parameters: as rl_zoo3's ``ExperimentManager`` (``config`` defaults to ``zoo_configs/ALGO.yml``).
+    """
 
-    def __init__(self, args, algo: str, env_id: str, *posargs, config: str | None = None, **kwargs) -> None:
-        METSExperimentManager.last = self
+    def __init__(
+        self,
+        args,
+        algo: str,
+        env_id: str,
+        *posargs,
+        config: str | None = None,
+        vec_env_kind: str = "native",
+        resume_run: str | None = None,
+        optimize_metric: str = "episode_reward",
+        **kwargs,
+    ) -> None:
         super().__init__(args, algo, env_id, *posargs, config=config or default_config_path(algo), **kwargs)
-        args.vec_env = self.vec_env_kind  # recorded in args.yml
+        self.vec_env_kind, self.resume_run, self.optimize_metric = vec_env_kind, resume_run, optimize_metric
         self._cli_env_kwargs = dict(self.env_kwargs)
         self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
         self.n_uavs = 3
@@ -146,12 +167,15 @@ class METSExperimentManager(ExperimentManager):
             raise CLIError(f"{self.config}: env_kwargs must be a mapping, got {yaml_env_kwargs!r}.")
         # the command line updates the file's env_kwargs (the Zoo replaces them)
         self.env_kwargs = {}  # so that the Zoo does not replace them
-        hyperparams, saved = super().read_hyperparameters()
+        with self._zoo_format(content):
+            hyperparams, saved = super().read_hyperparameters()
         if self.storage and self.study_name and self.trial_id == 0:  # rl_zoo3 skips trial 0 (``if trial_id:``)
             trial = self.load_trial(self.storage, self.study_name, 0)
             hyperparams.update({**trial, **(self.custom_hyperparams or {})})
             saved.update({k: hyperparams[k] for k in trial})
         self._check_hyperparameter_keys(hyperparams)
+        if isinstance(hyperparams.get("policy_kwargs"), str):  # rl_zoo3 would eval() it: read literals only
+            hyperparams["policy_kwargs"] = parse_policy_kwargs(hyperparams["policy_kwargs"])
         merged = {**yaml_env_kwargs, **self._cli_env_kwargs}
         needs = ALGO_ENV_KWARGS.get(self.algo, {})
         for k, v in needs.items():
@@ -187,8 +211,6 @@ class METSExperimentManager(ExperimentManager):
 
     def _check_hyperparameter_keys(self, hyperparams: dict[str, Any]) -> None:
         """Name a config or -params key the algorithm does not take (its constructor would fail with a traceback)."""
-        from sb3_mets.algos import ALGOS
-
         allowed = accepted_parameters(ALGOS[self.algo])
         unknown = sorted(k for k in hyperparams if k not in allowed and k not in self._ZOO_KEYS)
         if unknown:
@@ -201,7 +223,8 @@ class METSExperimentManager(ExperimentManager):
 
     def _read_config_file(self) -> Any:
         """The -conf file: RL Zoo format (env-id keys), or a run's own ``METS-v1/config.yml`` (its hyperparameters,
-        as rl_zoo3 saves them), which is rewritten in Zoo format so that a run can be repeated from its folder."""
+        as rl_zoo3 saves them, OrderedDicts included), read as Zoo format so that a run can be repeated from its
+        folder."""
         from sb3_mets.common.run_files import read_run_yaml
 
         try:
@@ -213,14 +236,22 @@ class METSExperimentManager(ExperimentManager):
             raise CLIError(f"{self.config} is not valid YAML: {err}") from err
         key = self.env_name.gym_id
         if isinstance(content, dict) and key not in content and "default" not in content and "n_timesteps" in content:
-            import tempfile
-
-            folder = tempfile.mkdtemp(prefix="sb3_mets_conf_")
-            self.config = os.path.join(folder, "config.yml")
-            with open(self.config, "w") as f:
-                yaml.safe_dump({key: content}, f)
             content = {key: content}
         return content
+
+    @contextlib.contextmanager
+    def _zoo_format(self, content: dict[str, Any]) -> Iterator[None]:
+        """rl_zoo3's ``read_hyperparameters`` reads ``self.config`` with ``yaml.safe_load``: while it runs, point it
+        at ``content`` written in Zoo format (a temporary folder, removed after), then back at the user's file."""
+        original = self.config
+        with tempfile.TemporaryDirectory(prefix="sb3_mets_conf_") as folder:
+            self.config = os.path.join(folder, "config.yml")
+            with open(self.config, "w") as f:
+                yaml.safe_dump(content, f)
+            try:
+                yield
+            finally:
+                self.config = original
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -272,18 +303,25 @@ class METSExperimentManager(ExperimentManager):
             self.callbacks.append(callback)
 
     # ------------------------------------------------------------------ hyperparameter search
+    def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
+        """rl_zoo3's, converting the trial's params with our converter (``sb3_mets.hpo.CONVERTERS``; rl_zoo3's
+        reads its own table, which does not know our algorithms)."""
+        from sb3_mets.hpo import CONVERTERS
+
+        params = super().load_trial(storage, study_name, trial_id, convert=False)
+        return CONVERTERS[self.algo](params) if convert else params
+
     def objective(self, trial) -> float:
         """One Optuna trial: sampled hyperparameters (``sb3_mets.hpo``), trained for ``n_timesteps`` with
         ``n_evaluations`` team-episode evaluations, each reported to the pruner; returns the last one's metric.
         Trial k is seeded ``seed + k`` (reproducible, and different layouts for different trials)."""
         import optuna
-        from rl_zoo3.hyperparams_opt import HYPERPARAMS_SAMPLER
 
-        from sb3_mets.algos import ALGOS
         from sb3_mets.common.callbacks import METSTrialEvalCallback
+        from sb3_mets.hpo import SAMPLERS
 
         kwargs = self._hyperparams.copy()
-        sampled = HYPERPARAMS_SAMPLER[self.algo](trial, 9, self.n_envs, {})
+        sampled = SAMPLERS[self.algo](trial, 9, self.n_envs, {})
         if "policy_kwargs" in sampled:
             sampled["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), **sampled["policy_kwargs"]}
         kwargs.update(sampled)

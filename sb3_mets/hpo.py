@@ -1,4 +1,5 @@
-"""Hyperparameter search spaces for Optuna, registered the way rl_zoo3 expects (its sampler and converter tables).
+"""Hyperparameter search spaces for Optuna, in rl_zoo3's sampler and converter signatures (``METSExperimentManager``
+uses them for ``-optimize`` and ``--trial-id``).
 
 A sampler suggests raw values on the trial (``trial.params``) and returns them converted to the algorithm's
 keyword arguments; the converter alone turns a stored trial's params back into them (``--trial-id``).
@@ -13,7 +14,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["SAMPLERS", "CONVERTERS", "register_with_rl_zoo3", "OPTIMIZE_METRICS"]
+__all__ = ["SAMPLERS", "CONVERTERS", "OPTIMIZE_METRICS"]
 
 #: what a trial maximizes: the mean over the evaluation episodes of a METS metric
 OPTIMIZE_METRICS = ("episode_reward", "coverage_rate", "first_searches")
@@ -102,11 +103,3 @@ SAMPLERS = {
     "maddpg": _sampler(_maddpg_space, convert_maddpg_params),
     "matd3": _sampler(_maddpg_space, convert_maddpg_params),
 }
-
-
-def register_with_rl_zoo3() -> None:
-    """Add the samplers and converters to rl_zoo3's tables (its ``-optimize`` and ``--trial-id`` read them)."""
-    from rl_zoo3 import hyperparams_opt
-
-    hyperparams_opt.HYPERPARAMS_SAMPLER.update(SAMPLERS)
-    hyperparams_opt.HYPERPARAMS_CONVERTER.update(CONVERTERS)

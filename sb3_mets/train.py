@@ -4,11 +4,12 @@
         [--eval-freq 25000] [--eval-episodes 20] [--save-freq -1] [-i logs/.../METS-v1.zip]
         [--env-kwargs max_steps:60] [-params n_epochs:10] [-conf my.yml] [--device cpu] [-P] [--final-eval 20]
 
-Every flag of rl_zoo3's ``train`` works (its parser is used as it is); budgets (``-n``, ``--eval-freq``,
-``--save-freq``) count agent-steps, one per UAV (SPEC §6). Two flags are ours: ``--vec-env native|supersuit``
-picks how the VecEnv is built (native by default; the Zoo's dummy/subproc do not apply), and
-``--final-eval N`` flies the final model for N episodes after training (seeds 0..N-1, deterministic) and
-prints their metrics; ``--resume RUN_FOLDER`` continues an interrupted run (below).
+Every flag of rl_zoo3's ``train`` works (the same names and defaults), but its Weights & Biases ones; budgets
+(``-n``, ``--eval-freq``, ``--save-freq``) count agent-steps, one per UAV (SPEC §6). Our flags: ``--vec-env
+native|supersuit`` picks how the VecEnv is built (native by default; the Zoo's dummy/subproc do not apply),
+``--final-eval N`` flies the final model for N episodes after training (seeds 0..N-1, deterministic) and prints
+their metrics, ``--optimize-metric`` is what an Optuna trial maximizes, and ``--resume RUN_FOLDER`` continues an
+interrupted run (below).
 
 Nothing is lost on an interruption: Ctrl-C (SIGINT) or SIGTERM stops the training, saves the model (and, with
 ``--save-replay-buffer``, an off-policy learner's replay) in the run folder, prints how to resume and exits with
@@ -27,32 +28,93 @@ Runs land in ``logs/ALGO/METS-v1_N/``: the final ``METS-v1.zip``, ``best_model.z
 
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 import sys
 
 import yaml
 
+__all__ = ["build_parser", "main"]
 
-def _flag_value(argv: list[str], *names: str) -> str | None:
-    for i, a in enumerate(argv):
-        for name in names:
-            if a == name and i + 1 < len(argv):
-                return argv[i + 1]
-            if a.startswith(name + "="):
-                return a.split("=", 1)[1]
+
+def build_parser() -> argparse.ArgumentParser:
+    """rl_zoo3's training flags (``rl_zoo3/train.py``, which builds its parser inside ``train()``, so it cannot be
+    reused) with the same names and defaults, then ours. ``--algo``, ``--env`` and ``--vec-env`` are checked by
+    :func:`main` (clear messages naming what is allowed) instead of argparse ``choices``."""
+    from rl_zoo3.utils import StoreDict
+
+    p = argparse.ArgumentParser(prog="python -m sb3_mets.train", description=__doc__.split("\n")[0])
+    p.add_argument("--algo", default="ets_mappo", help="algorithm")
+    p.add_argument("--env", default="METS-v1", help="environment ID")
+    p.add_argument("-tb", "--tensorboard-log", default="", help="Tensorboard log dir")
+    p.add_argument("-i", "--trained-agent", default="", help="Path to a pretrained agent to continue training")
+    p.add_argument("--truncate-last-trajectory", default=True, type=bool, help="(rl_zoo3's; HER only)")
+    p.add_argument("-n", "--n-timesteps", default=-1, type=int, help="Overwrite the number of timesteps (agent-steps)")
+    p.add_argument("--num-threads", default=-1, type=int, help="Number of threads for PyTorch (-1 to use default)")
+    p.add_argument("--log-interval", default=-1, type=int, help="Override log interval (-1: no change, -2: no logging)")
+    p.add_argument("--eval-freq", default=25000, type=int, help="Evaluate every n agent-steps (negative: never)")
+    p.add_argument("--optimization-log-path", type=str, help="Folder for each trial's evaluations and best model")
+    p.add_argument("--eval-episodes", default=5, type=int, help="Number of team episodes per evaluation")
+    p.add_argument("--n-eval-envs", default=1, type=int, help="Number of env copies for evaluation")
+    p.add_argument("--save-freq", default=-1, type=int, help="Save the model every n agent-steps (negative: never)")
+    p.add_argument("--save-replay-buffer", action="store_true", default=False, help="Save the replay buffer too")
+    p.add_argument("-f", "--log-folder", default="logs", help="Log folder")
+    p.add_argument("--seed", default=-1, type=int, help="Random generator seed")
+    p.add_argument("--device", default="auto", help="PyTorch device to be use (ex: cpu, cuda...)")
+    p.add_argument("--n-trials", default=500, type=int, help="Number of trials for this optimization worker")
+    p.add_argument("--max-total-trials", default=None, type=int, help="Number of trials over all workers")
+    p.add_argument("-optimize", "--optimize-hyperparameters", action="store_true", default=False, help="Hyperparameter search")
+    p.add_argument("--no-optim-plots", action="store_true", default=False, help="Disable optimization plots")
+    p.add_argument("--n-jobs", default=1, type=int, help="Number of parallel jobs when optimizing hyperparameters")
+    p.add_argument("--sampler", default="tpe", choices=["random", "tpe", "auto"], help="Optuna sampler")
+    p.add_argument("--pruner", default="median", choices=["halving", "median", "none"], help="Optuna pruner")
+    p.add_argument("--n-startup-trials", default=10, type=int, help="Number of trials before using optuna sampler")
+    p.add_argument("--n-evaluations", default=None, type=int, help="Evaluations per trial (for pruning)")
+    p.add_argument("--storage", default=None, type=str, help="Optuna storage: a journal *.log, sqlite:///, postgresql://")
+    p.add_argument("--study-name", default=None, type=str, help="Study name for distributed optimization")
+    p.add_argument("--trial-id", type=int, help="Trial id to load for a Optuna storage.")
+    p.add_argument("--verbose", default=1, type=int, help="Verbose mode (0: no output, 1: INFO)")
+    p.add_argument("--gym-packages", type=str, nargs="+", default=[], help="Additional Gym environment modules to import")
+    p.add_argument("--env-kwargs", type=str, nargs="+", action=StoreDict, help="Env keyword arguments (update the YAML's)")
+    p.add_argument("--eval-env-kwargs", type=str, nargs="+", action=StoreDict, help="Env keyword arguments for evaluation")
+    p.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict, help="Overwrite hyperparameters")
+    p.add_argument("-conf", "--conf-file", type=str, default=None, help="Custom yaml file of hyperparameters")
+    p.add_argument("-uuid", "--uuid", action="store_true", default=False, help="Ensure that the run has a unique ID")
+    p.add_argument("-P", "--progress", action="store_true", default=False, help="Display a progress bar")
+    ours = p.add_argument_group("sb3_mets")
+    ours.add_argument("--vec-env", default="native", help="how the VecEnv is built: native or supersuit")
+    ours.add_argument("--final-eval", default="0", help="fly the final model for N episodes and print their metrics")
+    ours.add_argument("--optimize-metric", default="episode_reward", help="what an Optuna trial maximizes")
+    ours.add_argument("--resume", default=None, metavar="RUN_FOLDER", help="continue an interrupted run")
+    return p
+
+
+#: our flags (the rest is rl_zoo3's and is recorded in args.yml as rl_zoo3 does, with vec_env)
+_OWN_FLAGS = ("final_eval", "optimize_metric", "resume")
+
+
+def _problem(args: argparse.Namespace) -> str | None:
+    """The first invalid flag value, as a message naming what is allowed; None when all are valid."""
+    from sb3_mets.algos import ALGOS
+    from sb3_mets.envs import VEC_ENV_KINDS
+    from sb3_mets.envs.registration import env_id_problem
+    from sb3_mets.hpo import OPTIMIZE_METRICS
+
+    trained = args.trained_agent
+    if args.vec_env not in VEC_ENV_KINDS:
+        return f"--vec-env {args.vec_env!r} is invalid; allowed: {', '.join(VEC_ENV_KINDS)}."
+    if args.optimize_metric not in OPTIMIZE_METRICS:
+        return f"--optimize-metric {args.optimize_metric!r} is invalid; allowed: {', '.join(OPTIMIZE_METRICS)}."
+    if not args.final_eval.isdigit():
+        return "--final-eval takes a number of episodes >= 0."
+    if args.algo not in ALGOS:
+        return f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted(ALGOS))}."
+    if env_id_problem(args.env) is not None:
+        return f"--env {env_id_problem(args.env)}"
+    if trained and not (trained.endswith(".zip") and os.path.isfile(trained)):
+        return f"-i {trained!r}: no such model file (a saved .zip is expected)."
     return None
-
-
-def _pop_flag(argv: list[str], name: str, default: str) -> str:
-    """Remove ``name VALUE`` (one of our own flags, which rl_zoo3's parser does not know) from ``argv``; its
-    value, ``default`` when absent, or "" when the value is missing."""
-    if name not in argv:
-        return default
-    i = argv.index(name)
-    value = argv[i + 1] if i + 1 < len(argv) else ""
-    del argv[i : i + 2]
-    return value
 
 
 def _resume_arguments(run: str) -> list[str]:
@@ -113,13 +175,73 @@ def _check_writable(folder: str) -> None:
         raise CLIError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
 
 
-def _discard_empty_run(resume: str | None) -> None:
-    """Remove the run folder this command made if it failed before saving any model (no empty runs left)."""
-    import shutil
+def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: str | None):
+    """rl_zoo3's ``train()`` from its parsed flags, up to the experiment manager (ours, with our options)."""
+    import importlib
+    import uuid
+
+    import numpy as np
+    import torch as th
+    from stable_baselines3.common.utils import set_random_seed
 
     from sb3_mets.exp_manager import METSExperimentManager
 
-    manager = METSExperimentManager.last
+    for module in args.gym_packages:
+        importlib.import_module(module)
+    if args.seed < 0:
+        args.seed = np.random.randint(2**32 - 1, dtype="int64").item()
+    set_random_seed(args.seed)
+    if args.num_threads > 0:
+        th.set_num_threads(args.num_threads)
+    print("=" * 10, args.env, "=" * 10)
+    print(f"Seed: {args.seed}")
+    return METSExperimentManager(
+        args,
+        args.algo,
+        args.env,
+        args.log_folder,
+        tensorboard_log=args.tensorboard_log,
+        n_timesteps=args.n_timesteps,
+        eval_freq=args.eval_freq,
+        n_eval_episodes=args.eval_episodes,
+        save_freq=args.save_freq,
+        hyperparams=args.hyperparams,
+        env_kwargs=args.env_kwargs,
+        eval_env_kwargs=args.eval_env_kwargs,
+        trained_agent=args.trained_agent,
+        optimize_hyperparameters=args.optimize_hyperparameters,
+        storage=args.storage,
+        study_name=args.study_name,
+        n_trials=args.n_trials,
+        max_total_trials=args.max_total_trials,
+        n_jobs=args.n_jobs,
+        sampler=args.sampler,
+        pruner=args.pruner,
+        optimization_log_path=args.optimization_log_path,
+        n_startup_trials=args.n_startup_trials,
+        n_evaluations=args.n_evaluations,
+        truncate_last_trajectory=args.truncate_last_trajectory,
+        uuid_str=f"_{uuid.uuid4()}" if args.uuid else "",
+        seed=args.seed,
+        log_interval=args.log_interval,
+        save_replay_buffer=args.save_replay_buffer,
+        verbose=args.verbose,
+        n_eval_envs=args.n_eval_envs,
+        no_optim_plots=args.no_optim_plots,
+        device=args.device,
+        config=args.conf_file,
+        show_progress=args.progress,
+        trial_id=args.trial_id,
+        vec_env_kind=args.vec_env,
+        resume_run=resume,
+        optimize_metric=optimize_metric,
+    )
+
+
+def _discard_empty_run(manager, resume: str | None) -> None:
+    """Remove the run folder this command made if it failed before saving any model (no empty runs left)."""
+    import shutil
+
     if resume is not None or manager is None or not os.path.isdir(manager.save_path):
         return
     if not any(name.endswith(".zip") for name in os.listdir(manager.save_path)):
@@ -131,84 +253,47 @@ def _raise_interrupt(signum, frame):
 
 
 def main(argv: list[str] | None = None) -> int:
-    import rl_zoo3.train as zoo_train
-    from rl_zoo3.utils import ALGOS as ZOO_ALGOS
-
     import sb3_mets  # noqa: F401  (registers METS-v1)
-    from sb3_mets.algos import ALGOS
     from sb3_mets.common.cli import CLIError
-    from sb3_mets.envs import VEC_ENV_KINDS
-    from sb3_mets.envs.registration import env_id_problem
-    from sb3_mets.exp_manager import METSExperimentManager
-    from sb3_mets.hpo import register_with_rl_zoo3
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    resume = None
-    if "--resume" in argv:
-        i = argv.index("--resume")
-        resume = argv[i + 1] if i + 1 < len(argv) else ""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    resume = args.resume
+    if resume is not None:  # the run's own flags first; those given here come after, and win
         try:
-            argv = _resume_arguments(resume) + argv[:i] + argv[i + 2 :]
+            args = parser.parse_args(_resume_arguments(resume) + argv)
         except CLIError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
-    from sb3_mets.hpo import OPTIMIZE_METRICS
-
-    vec_env = _pop_flag(argv, "--vec-env", "native")
-    optimize_metric = _pop_flag(argv, "--optimize-metric", "episode_reward")
-    final_eval = _pop_flag(argv, "--final-eval", "0")
-    problem = None
-    if vec_env not in VEC_ENV_KINDS:
-        problem = f"--vec-env {vec_env!r} is invalid; allowed: {', '.join(VEC_ENV_KINDS)}."
-    elif optimize_metric not in OPTIMIZE_METRICS:
-        problem = f"--optimize-metric {optimize_metric!r} is invalid; allowed: {', '.join(OPTIMIZE_METRICS)}."
-    elif not final_eval.isdigit():
-        problem = "--final-eval takes a number of episodes >= 0."
+    problem = _problem(args)
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         return 2
-    final_eval = int(final_eval)
-    if "-h" not in argv and "--help" not in argv:
-        algo = _flag_value(argv, "--algo")
-        if algo is None:
-            argv = ["--algo", "ets_mappo", *argv]
-        elif algo not in ALGOS:
-            print(f"error: --algo {algo!r} is unknown; allowed: {', '.join(sorted(ALGOS))}.", file=sys.stderr)
-            return 2
-        env = _flag_value(argv, "--env")
-        if env is None:
-            argv = [*argv, "--env", "METS-v1"]
-        elif env_id_problem(env) is not None:
-            print(f"error: --env {env_id_problem(env)}", file=sys.stderr)
-            return 2
-        trained = _flag_value(argv, "-i", "--trained-agent")
-        if trained is not None and not (trained.endswith(".zip") and os.path.isfile(trained)):
-            print(f"error: -i {trained!r}: no such model file (a saved .zip is expected).", file=sys.stderr)
-            return 2
-    # the Zoo's parser and flow, with our algorithms and experiment manager
-    ZOO_ALGOS.update(ALGOS)
-    register_with_rl_zoo3()  # the search spaces, for -optimize and --trial-id
-    zoo_train.ExperimentManager = METSExperimentManager
-    METSExperimentManager.optimize_metric = optimize_metric
-    METSExperimentManager.vec_env_kind = vec_env
-    METSExperimentManager.resume_run = resume
-    METSExperimentManager.last = None
-    old_argv, old_sigterm = sys.argv, signal.getsignal(signal.SIGTERM)
-    sys.argv = ["python -m sb3_mets.train", *argv]
-    signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM stops the training as Ctrl-C does: saved, resumable
+    final_eval, optimize_metric = int(args.final_eval), args.optimize_metric
+    for name in _OWN_FLAGS:
+        delattr(args, name)
+    manager = None
+    old_sigterm = signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM stops the training as Ctrl-C does
     try:
-        if "-h" not in argv and "--help" not in argv:
-            _check_writable(_flag_value(argv, "-f", "--log-folder") or "logs")
-        zoo_train.train()
-        manager = METSExperimentManager.last
-        if manager is not None and manager.interrupted:
+        _check_writable(args.log_folder)
+        manager = _experiment_manager(args, optimize_metric, resume)
+        # rl_zoo3's train(): set up, then train and save, or search
+        results = manager.setup_experiment()
+        if results is None:
+            manager.hyperparameters_optimization()
+            return 0
+        model, _ = results
+        manager.learn(model)
+        manager.save_trained_model(model)
+        if manager.interrupted:
             print(
                 f"\nTraining interrupted; the model is saved in {manager.save_path}. Resume it with:\n"
                 f"  python -m sb3_mets.train --resume {manager.save_path}",
                 file=sys.stderr,
             )
             return 130
-        if final_eval and manager is not None:
+        if final_eval:
             _final_evaluation(manager, final_eval)
     except KeyboardInterrupt:  # before training started (or while saving): nothing half-written is left
         print("\ninterrupted before the training started or while saving; nothing to resume.", file=sys.stderr)
@@ -221,26 +306,22 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     except (CLIError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
-        _discard_empty_run(resume)
+        _discard_empty_run(manager, resume)
         print(f"error: {err}", file=sys.stderr)
         return 2
     finally:
-        sys.argv = old_argv
         signal.signal(signal.SIGTERM, old_sigterm)
-        METSExperimentManager.resume_run = None
     return 0
 
 
 def _final_evaluation(manager, episodes: int) -> None:
-    from sb3_mets.common.evaluation import summarize
-    from sb3_mets.enjoy import fly, load_policy
+    from sb3_mets.common.runs import fly, load_policy, report_lines
 
     path = os.path.join(manager.save_path, f"{manager.env_name}.zip")
     policy, env_kwargs = load_policy(manager.algo, path, {})
     results = fly(policy, env_kwargs, episodes, seed=0)
     print(f"\nfinal evaluation of {path}: {episodes} episodes (seeds 0..{episodes - 1}), deterministic, mean ± std")
-    for key, (mean, std) in summarize(results).items():
-        print(f"  {key:19s} {mean:9.3f} ± {std:.3f}")
+    print("\n".join(report_lines(results, episodes=False)))
 
 
 if __name__ == "__main__":

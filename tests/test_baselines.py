@@ -33,7 +33,7 @@ def test_learn_save_load_in_a_fresh_process(algo, tmp_path):
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(600)
     assert model.num_timesteps == 600 and model._n_updates > 0
-    assert any(not th.equal(a, b) for a, b in zip(before, model.policy.parameters()))  # it learned something
+    assert any(not th.equal(a, b) for a, b in zip(before, model.policy.parameters()))  # train() updated them
     path = tmp_path / "model.zip"
     model.save(path)
     obs = _venv(algo, copies=3, seed=7).reset()

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
+from sb3_mets.common.onnx_export import export_actor, sample_observations
 from sb3_mets.envs import make_vec_env
-from sb3_mets.export import export_actor, sample_observations
 
 pytest.importorskip("onnxruntime")
 

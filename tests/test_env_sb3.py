@@ -17,18 +17,37 @@ from sb3_mets.envs import METRIC_KEYS, make_vec_env, mets_v1
 pytestmark = pytest.mark.parametrize("kind", ["supersuit", "native"])
 
 
-def test_ppo_mlp_policy_learns_with_seed(kind):
-    venv = make_vec_env(2, seed=1, vec_env=kind)
-    model = PPO("MlpPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=1)  # seed= calls venv.seed()
+def _ppo_parameters(kind, seed, **kwargs):
+    venv = make_vec_env(2, seed=1, vec_env=kind, **kwargs)
+    policy = "MultiInputPolicy" if kwargs.get("obs_type") == "dict" else "MlpPolicy"
+    model = PPO(policy, venv, n_steps=64, batch_size=64, n_epochs=1, seed=seed)  # seed= calls venv.seed()
     model.learn(256)
-    assert model.num_timesteps >= 256
+    assert model.num_timesteps == 384  # whole rollouts of 64 steps x 6 slots
     assert len(model.ep_info_buffer) > 0 and "coverage_rate" in model.ep_info_buffer[0]
+    return [p.detach().clone() for p in model.policy.parameters()]
 
 
-def test_ppo_multi_input_policy_on_dict_variant(kind):
+@pytest.mark.parametrize("obs_type", ["flat", "dict"])
+def test_ppo_with_a_seed_is_reproducible(kind, obs_type):
+    # SuperSuit's SB3 wrapper has no seed(): PPO(..., seed=s) needs the repaired one, and the seed must reach
+    # the env copies (the same seed: the same parameters to the bit; another: other parameters)
+    a, b, c = (_ppo_parameters(kind, s, obs_type=obs_type) for s in (1, 1, 2))
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert not all(np.array_equal(x, y) for x, y in zip(a, c))
+
+
+def test_dict_variant_carries_the_agent_specific_state(kind):
     venv = make_vec_env(2, seed=1, obs_type="dict", vec_env=kind)
     assert set(venv.observation_space.spaces) == {"obs", "state"}
-    PPO("MultiInputPolicy", venv, n_steps=64, batch_size=64, n_epochs=1, seed=2).learn(256)
+    obs = venv.reset()
+    for copy in range(2):
+        ref = mets_v1.parallel_env(obs_type="dict")
+        ref_obs, _ = ref.reset(seed=1 + copy)
+        for k, agent in enumerate(ref.possible_agents):
+            assert np.array_equal(obs["state"][3 * copy + k], ref_obs[agent]["state"])
+            assert np.array_equal(obs["obs"][3 * copy + k], ref_obs[agent]["obs"])
+    obs, *_ = venv.step(np.array([1, 7, 8, 1, 7, 8]))
+    assert not np.array_equal(obs["state"][0], obs["state"][1])  # apart, "this UAV" differs between UAVs
 
 
 def test_slots_are_copies_times_agents_in_order(kind):

@@ -154,3 +154,24 @@ def test_env_version_problem():
     assert "'METS-v7', which this sb3_mets does not know; allowed: METS-v1" in env_version_problem(
         {"env_config": config, "env_id": "METS-v7"}
     )
+
+
+def test_import_sb3_mets_needs_no_torch_and_gives_the_sb3_family_names():
+    code = (
+        "import sys\n"
+        "import sb3_mets\n"
+        "assert 'torch' not in sys.modules, 'import sb3_mets imported torch'\n"
+        "from sb3_mets import ETSMAPPO, GreedyEntropy, make_vec_env\n"
+        "from sb3_mets import MAPPO, STEEMAPPO, GCLAMAPPO, QMIX, IQL, MADDPG, MATD3\n"
+        "from sb3_mets.mappo import ETSMAPPO as E\n"
+        "assert ETSMAPPO is E and make_vec_env.__module__ == 'sb3_mets.envs.vec_env'\n"
+        "assert {'ETSMAPPO', 'QMIX', 'make_vec_env'} <= set(sb3_mets.__all__) <= set(dir(sb3_mets))\n"
+        "try:\n"
+        "    sb3_mets.PPO\n"
+        "except AttributeError:\n"
+        "    pass\n"
+        "else:\n"
+        "    raise SystemExit('sb3_mets.PPO should not exist')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr

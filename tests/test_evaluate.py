@@ -83,3 +83,20 @@ def test_evaluate_bad_input(tmp_path):
     assert proc.returncode == 2 and "n_uavs" in proc.stderr and "Traceback" not in proc.stderr
     proc = _evaluate("--algo", "nope", cwd=tmp_path)
     assert proc.returncode == 2 and "allowed" in proc.stderr
+
+
+def test_fly_seeds_episode_i_with_seed_plus_i_whatever_the_batch():
+    from sb3_mets.common import runs
+    from sb3_mets.common.runs import fly, load_policy, summary_rows
+
+    planner, kwargs = load_policy("greedy_entropy", None, {"max_steps": 15})
+    together = fly(planner, kwargs, 3, seed=40)
+    alone = [fly(planner, kwargs, 1, seed=40 + i)[0] for i in range(3)]
+    assert together == alone and len({r["episode_reward"] for r in together}) > 1
+    old, runs.MAX_COPIES = runs.MAX_COPIES, 2  # in batches of 2 copies: the same episodes
+    try:
+        assert fly(planner, kwargs, 3, seed=40) == together
+    finally:
+        runs.MAX_COPIES = old
+    rows = {r["metric"]: r for r in summary_rows(together)}
+    assert rows["length"]["mean"] == 15 and rows["length"]["std"] == 0 and rows["length"]["episodes"] == 3

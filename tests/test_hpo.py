@@ -48,11 +48,90 @@ def test_every_search_space_builds_its_algorithm(algo):
     for _ in range(3):
         trial = study.ask()
         hp = SAMPLERS[algo](trial, 9, 2, {})
-        assert hp == CONVERTERS[algo](trial.params)
         venv = make_vec_env(2, seed=0, max_steps=10, agent_id=True, **ALGO_ENV_KWARGS[algo])
         policy = "MAPPOPolicy" if "mappo" in algo else ALGOS[algo].policy_aliases and next(iter(ALGOS[algo].policy_aliases))
         model = ALGOS[algo](policy, venv, seed=0, **hp)
         assert model.learning_rate == hp["learning_rate"]
+
+
+MAPPO_PARAMS = {
+    "learning_rate": 3e-4,
+    "critic_learning_rate": 1e-3,
+    "n_steps": 200,
+    "n_epochs": 5,
+    "clip_range": 0.2,
+    "ent_coef": 0.01,
+    "gae_lambda": 0.95,
+    "chunk_length": 10,
+}
+Q_PARAMS = {
+    "learning_rate": 5e-4,
+    "batch_size": 128,
+    "target_update_interval": 200,
+    "exploration_fraction": 0.2,
+    "exploration_final_eps": 0.05,
+    "train_freq": 4,
+}
+MADDPG_PARAMS = {
+    "learning_rate": 1e-3,
+    "critic_lr_scale": 2.0,
+    "batch_size": 256,
+    "tau": 0.01,
+    "gumbel_temperature": 1.0,
+    "train_freq": 2,
+}
+
+
+@pytest.mark.parametrize(
+    "algo, params, expected",
+    [
+        ("mappo", MAPPO_PARAMS, MAPPO_PARAMS),
+        ("gcla_mappo", MAPPO_PARAMS, MAPPO_PARAMS),
+        (
+            "ets_mappo",
+            {**MAPPO_PARAMS, "conv_lstm_channels": 8, "sigma0": 0.5},
+            {
+                **MAPPO_PARAMS,
+                "policy_kwargs": {"net_arch": [64, 64], "critic_extractor_kwargs": {"hidden_channels": (8, 8), "sigma0": 0.5}},
+            },
+        ),
+        (
+            "stee_mappo",
+            {**MAPPO_PARAMS, "conv_lstm_channels": 16, "sigma0": 0.1},
+            {
+                **MAPPO_PARAMS,
+                "policy_kwargs": {
+                    "net_arch": [64, 64],
+                    "critic_extractor_kwargs": {"hidden_channels": (16, 16), "sigma0": 0.1},
+                },
+            },
+        ),
+        ("qmix", Q_PARAMS, Q_PARAMS),
+        ("iql", Q_PARAMS, Q_PARAMS),
+        (
+            "maddpg",
+            MADDPG_PARAMS,
+            {
+                "learning_rate": 1e-3,
+                "batch_size": 256,
+                "tau": 0.01,
+                "gumbel_temperature": 1.0,
+                "train_freq": 2,
+                "policy_kwargs": {"net_arch": [64, 64], "critic_lr_scale": 2.0},
+            },
+        ),
+    ],
+)
+def test_sampler_turns_fixed_trial_params_into_hyperparameters(algo, params, expected):
+    assert SAMPLERS[algo](optuna.trial.FixedTrial(params), 9, 2, {}) == expected
+    assert CONVERTERS[algo](params) == expected  # --trial-id: a stored trial's params give the same
+
+
+def test_sampler_asks_only_its_space():
+    with pytest.raises(ValueError):  # FixedTrial refuses a value outside the suggested range
+        SAMPLERS["mappo"](optuna.trial.FixedTrial({**MAPPO_PARAMS, "n_steps": 123}), 9, 2, {})
+    with pytest.raises(ValueError):  # a parameter the space needs and the trial lacks
+        SAMPLERS["qmix"](optuna.trial.FixedTrial({k: v for k, v in Q_PARAMS.items() if k != "train_freq"}), 9, 2, {})
 
 
 def test_two_workers_share_one_journal_study(tmp_path):

@@ -103,63 +103,35 @@ def test_stee_value_depends_on_earlier_steps_of_the_episode_only():
         STEEExtractor(space, hidden_channels=(4,))
 
 
-def test_sample_categorical_is_torch_multinomial():
-    """The written-out draw gives torch.multinomial's samples from the same generator state, and leaves the
-    generator where multinomial does (so seeded runs are unchanged by it)."""
-    from sb3_mets.mappo.policies import sample_categorical
+def test_sample_categorical_is_the_action_distributions_draw():
+    """Acting's written-out draw gives SB3's CategoricalDistribution's samples (torch.multinomial's) from the same
+    generator state, leaves the generator where it does (so seeded runs are those of the distribution), and
+    the log-probabilities of the distribution."""
+    from stable_baselines3.common.distributions import CategoricalDistribution
 
-    probs = th.softmax(th.randn(24, 9, generator=th.Generator().manual_seed(1)) * 3, dim=-1)
-    probs[0] = th.tensor([0.0, 0.0, 1.0, 0, 0, 0, 0, 0, 0])  # a certain move
+    from sb3_mets.common.speedups import sample_categorical
+
+    logits = th.randn(24, 9, generator=th.Generator().manual_seed(1)) * 3
+    logits[0] = th.tensor([-1e9, -1e9, 0.0, -1e9, -1e9, -1e9, -1e9, -1e9, -1e9])  # a certain move
+    distribution = CategoricalDistribution(9)
     for seed in range(300):
         th.manual_seed(seed)
-        expected, after = th.multinomial(probs, 1).squeeze(-1), th.rand(3)
+        expected = distribution.proba_distribution(logits).get_actions()
+        after = th.rand(3)
         th.manual_seed(seed)
-        got, got_after = sample_categorical(probs), th.rand(3)
-        assert th.equal(got, expected) and th.equal(got_after, after)
+        got, log_prob = sample_categorical(logits)
+        assert th.equal(got, expected) and th.equal(th.rand(3), after)
+        assert th.allclose(log_prob, distribution.log_prob(got), atol=1e-6)
     assert got[0] == 2
 
 
-def test_run_layers_matches_the_modules_in_inference_and_calls_them_in_training():
-    from sb3_mets.common.mlp import run_layers
-
-    th.manual_seed(0)
-    net = th.nn.Sequential(
-        th.nn.Flatten(), th.nn.LayerNorm(12), th.nn.Sequential(th.nn.Linear(12, 8), th.nn.ReLU()), th.nn.Tanh()
-    )
-    head = th.nn.Linear(8, 3)
-    x = th.randn(5, 3, 4)
-    with th.no_grad():
-        expected = head(net(x))
-    with th.inference_mode():
-        assert th.equal(run_layers((net, head), x), expected)  # functional path, the same bits
+def test_acting_calls_the_modules_so_forward_hooks_run():
+    model = MAPPO("MAPPOPolicy", _venv(), seed=0, **SMALL)
     calls = []
-    head.register_forward_hook(lambda *args: calls.append(1))
-    out = run_layers((net, head), x)  # with autograd: the modules themselves (hooks run)
-    assert calls and out.requires_grad and th.equal(out.detach(), expected)
-
-
-def test_parallel_updates_reproducible_and_close_to_sequential():
-    """The critic's update in a second thread: the same seed gives the same parameters, and the updates are
-    those of the sequential loop up to float rounding (one torch thread against two)."""
-    if th.get_num_threads() < 2:
-        pytest.skip("needs 2 torch threads")
-
-    def run(parallel):
-        model = MAPPO("MAPPOPolicy", _venv(seed=5), seed=5, parallel_updates=parallel, **SMALL)
-        model.learn(240)
-        assert (model._update_pool() is not None) == parallel
-        return th.cat([p.detach().flatten() for p in model.policy.parameters()])
-
-    threads = th.get_num_threads()
-    first = run(True)
-    assert th.get_num_threads() == threads  # restored after each update phase
-    assert th.equal(first, run(True))
-    assert th.allclose(first, run(False), atol=1e-4)
-    assert MAPPO("MAPPOPolicy", _venv(), **SMALL)._update_pool() is not None  # default: on for an MLP critic
-    assert ETSMAPPO("MAPPOPolicy", _venv(gcla=True), **SMALL)._update_pool() is None  # and off for STEE
-    assert MAPPO("MAPPOPolicy", _venv(), target_kl=0.01, **SMALL)._update_pool() is None
-    with pytest.raises(ValueError, match="parallel_updates='yes' must be True, False or None"):
-        MAPPO("MAPPOPolicy", _venv(), parallel_updates="yes", **SMALL)
+    for name in ("actor_net", "critic_extractor", "value_net"):
+        getattr(model.policy, name).register_forward_hook(lambda *args, name=name: calls.append(name))
+    model.learn(120)  # one rollout: the actor and the critic at every step, in inference mode
+    assert all(calls.count(name) >= 20 for name in ("actor_net", "critic_extractor", "value_net"))
 
 
 def test_policy_networks_shapes_and_critics():
@@ -197,11 +169,11 @@ def test_training_unroll_from_stored_states_reproduces_rollout_values():
     model.policy.set_training_mode(False)
     for batch in buffer.get_chunks(None, chunked=True):
         with th.no_grad():
-            v, _ = model.policy.critic_values_of_input(  # the buffer keeps the critic's input
-                batch.observations["state"][:, :, 0], batch.critic_states, batch.episode_starts[:, :, 0]
-            )
-        assert th.allclose(v, batch.old_values_norm[:, :, 0], atol=1e-5)
-        assert batch.observations["obs"].shape[:3] == (10, 6, 3)  # T, chunks of all copies, UAVs
+            # the buffer keeps the critic's input: the team state, one per copy
+            v, _ = model.policy.critic_values_of_input(batch.states, batch.critic_states, batch.episode_starts)
+        assert th.allclose(v, batch.old_values_norm, atol=1e-5)
+        assert batch.obs.shape[:3] == (10, 6, 3)  # T, chunks of all copies, UAVs
+        assert batch.states.shape[:2] == batch.returns.shape == (10, 6)  # one per chunk of a copy's team
 
 
 @pytest.mark.parametrize("name", sorted(MAPPO_VARIANTS))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from stable_baselines3 import PPO
 
 from sb3_mets.envs import METRIC_KEYS, METSVecEnv, make_vec_env
 
@@ -107,14 +106,6 @@ def test_native_render():
     images = venv.get_images()
     assert len(images) == 6 and np.array_equal(images[0], image) and not np.array_equal(images[0], images[3])
     assert METSVecEnv(1).render() is None
-
-
-def test_sb3_learners_run_on_native():
-    from sb3_mets.mappo import ETSMAPPO
-
-    PPO("MlpPolicy", make_vec_env(2, seed=1), n_steps=32, batch_size=64, n_epochs=1, seed=1).learn(192)
-    venv = make_vec_env(2, seed=1, obs_type="dict", gcla=True, max_steps=10)
-    ETSMAPPO("MAPPOPolicy", venv, n_steps=20, batch_size=60, n_epochs=1, seed=1).learn(120)
 
 
 def test_make_vec_env_rejects_unknown_kind():

@@ -142,7 +142,9 @@ def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, messag
     (cwd / "broken.zip").write_bytes(b"not a zip")
     (cwd / "badkey.yml").write_text("default:\n  n_timesteps: 1000\n  policy: MAPPOPolicy\n  n_epoch: 3\n")
     before = _digest(cwd / "logs")
-    proc = _run("sb3_mets.train", *args, "-f", "logs", *TINY, cwd=cwd)
+    proc = _run(
+        "sb3_mets.train", "-f", "logs", *TINY, *args, cwd=cwd
+    )  # the case's flags last: a repeated flag's last value wins
     assert proc.returncode != 0
     assert message in proc.stderr, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr

@@ -24,17 +24,25 @@ __all__ = ["ChunkedDictRolloutBuffer", "ChunkSamples"]
 
 
 class ChunkSamples(NamedTuple):
-    """A minibatch, time-major: every per-step field is (T, N, G, ...): T steps (the chunk length, 1 for single
-    steps) of N units of G consecutive slots (the G UAVs of an env copy when the critic is shared by them)."""
+    """A minibatch, time-major, of T steps (the chunk length, 1 for single steps) of N units; a unit is a critic's
+    G slots (the G UAVs of an env copy with a team critic, else one UAV).
 
-    observations: dict[str, th.Tensor]
+    The actor's fields hold one entry per UAV, (T, N, G, ...); the critic's one per critic, (T, N, ...): each
+    critic reads its state image and is trained on its returns (with a team critic the team's: the UAVs of a
+    copy share the reward, Eq. 10, so their returns and values are the same).
+    """
+
+    # the actor's: one per UAV, (T, N, G, ...)
+    obs: th.Tensor  # the UAV's own flat observation
     actions: th.Tensor
     old_log_prob: th.Tensor
-    old_values_norm: th.Tensor
     advantages: th.Tensor
+    # the critic's: one per critic, (T, N, ...)
+    states: th.Tensor  # the critic's state image (the team state with a team critic)
+    old_values_norm: th.Tensor
     returns: th.Tensor
     episode_starts: th.Tensor
-    critic_states: th.Tensor | None  # (N, ...) critic state before each chunk's first step
+    critic_states: th.Tensor | None  # (N, ...) the recurrent critic's state before each chunk's first step
 
 
 class ChunkedDictRolloutBuffer(DictRolloutBuffer):
@@ -43,8 +51,8 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
     :param chunk_length: Y, steps per chunk; ``buffer_size`` must be a multiple of it
     :param critic_state_shape: per-sample shape of the critic state, or None for a feed-forward critic
     :param group_size: G, consecutive slots that share one critic (and one critic state); ``n_envs`` must be
-        a multiple of it. With G > 1 the buffer keeps, and minibatches carry, one ``"state"`` image per group
-        (``add`` takes them so: ``n_envs // G`` images, of the shape ``observation_space["state"]`` gives).
+        a multiple of it. The buffer keeps, and minibatches carry, one ``"state"`` image per group (``add``
+        takes them so: ``n_envs // G`` images, of the shape ``observation_space["state"]`` gives).
     """
 
     def __init__(
@@ -63,8 +71,6 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
         if group_size < 1 or n_envs % group_size:
             raise ValueError(f"n_envs={n_envs} is not a multiple of group_size={group_size}.")
         self.group_size = group_size
-        #: observation keys only the group's critic reads: served for the group's first slot only
-        self.leader_keys = ("state",) if group_size > 1 else ()
         if chunk_length < 1 or buffer_size % chunk_length:
             raise ValueError(
                 f"n_steps={buffer_size} and chunk_length={chunk_length} are invalid; allowed: n_steps a multiple of "
@@ -76,9 +82,9 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
 
     def reset(self) -> None:
         super().reset()
-        for key in self.leader_keys:  # kept for each group's first slot only (a third of the memory with 3 UAVs)
-            obs = self.observations[key]
-            self.observations[key] = np.zeros((obs.shape[0], self.n_envs // self.group_size, *obs.shape[2:]), obs.dtype)
+        # the critic's state images: one per group (a third of the memory with 3 UAVs sharing a team critic)
+        state = self.observations["state"]
+        self.observations["state"] = np.zeros((state.shape[0], self.n_envs // self.group_size, *state.shape[2:]), state.dtype)
         self.values_norm = np.zeros((self.buffer_size, self.n_envs), dtype=np.float32)
         n_chunks = self.buffer_size // self.chunk_length
         self.critic_states = (
@@ -89,7 +95,7 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
 
     def add(self, obs, action, reward, episode_start, value, log_prob, value_norm=None) -> None:  # type: ignore[override]
         """SB3's ``add`` for these spaces (Box observations, Discrete actions), writing into the arrays without
-        its intermediate copies; the leader keys (``"state"`` with G > 1) one per group."""
+        its intermediate copies; ``obs["state"]`` holds one image per group."""
         pos = self.pos
         if value_norm is not None:
             self.values_norm[pos] = value_norm.detach().cpu().numpy().reshape(self.n_envs)
@@ -129,23 +135,20 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
         for start in range(0, n_units, per_batch):
             units = order[start : start + per_batch]
             k, group = np.divmod(units, n_groups)  # unit = chunk k of slot group `group`
-            t = (k[None, :] * T + np.arange(T)[:, None])[:, :, None]  # (T, N, 1) step indices
-            e = (group[:, None] * G + np.arange(G)[None, :])[None]  # (1, N, G) slot indices
-            t, e = np.broadcast_arrays(t, e)
-            states = None
-            if chunked and self.critic_states is not None:
-                states = self.to_torch(self.critic_states[k, group])
-            # a group's critic reads only its first slot's state image: gather no more (it is most of the data)
+            t = k[None, :] * T + np.arange(T)[:, None]  # (T, N) step indices
+            slots = group[:, None] * G + np.arange(G)[None, :]  # (N, G) the group's slots
+            t_slot, slot = np.broadcast_arrays(t[:, :, None], slots[None])  # (T, N, G)
+            first = group * G  # (N,) the critic's per-slot fields are equal over its slots: read the first's
             yield ChunkSamples(
-                observations={
-                    key: self.to_torch(obs[t[..., :1], e[..., :1] // G] if key in self.leader_keys else obs[t, e])
-                    for key, obs in self.observations.items()
-                },
-                actions=self.to_torch(self.actions[t, e]),
-                old_log_prob=self.to_torch(self.log_probs[t, e]),
-                old_values_norm=self.to_torch(self.values_norm[t, e]),
-                advantages=self.to_torch(self.advantages[t, e]),
-                returns=self.to_torch(self.returns[t, e]),
-                episode_starts=self.to_torch(self.episode_starts[t, e]),
-                critic_states=states,
+                obs=self.to_torch(self.observations["obs"][t_slot, slot]),
+                actions=self.to_torch(self.actions[t_slot, slot]),
+                old_log_prob=self.to_torch(self.log_probs[t_slot, slot]),
+                advantages=self.to_torch(self.advantages[t_slot, slot]),
+                states=self.to_torch(self.observations["state"][t, group]),
+                old_values_norm=self.to_torch(self.values_norm[t, first]),
+                returns=self.to_torch(self.returns[t, first]),
+                episode_starts=self.to_torch(self.episode_starts[t, first]),
+                critic_states=self.to_torch(self.critic_states[k, group])
+                if chunked and self.critic_states is not None
+                else None,
             )

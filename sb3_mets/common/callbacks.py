@@ -90,7 +90,7 @@ class METSEvalCallback(EvalCallback):
     def _on_step(self) -> bool:
         if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
             return True
-        from sb3_mets.common.evaluation import evaluate_team, summarize
+        from sb3_mets.common.runs import evaluate_team, summarize
 
         if self.model.get_vec_normalize_env() is not None:
             sync_envs_normalization(self.training_env, self.eval_env)

@@ -7,7 +7,7 @@ from typing import Any
 
 import yaml
 
-__all__ = ["StoreDict", "parse_env_kwargs", "CLIError"]
+__all__ = ["StoreDict", "parse_env_kwargs", "parse_policy_kwargs", "CLIError", "add_policy_arguments", "policy_from_arguments"]
 
 
 class CLIError(Exception):
@@ -32,6 +32,27 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
+def parse_policy_kwargs(text: str) -> dict[str, Any]:
+    """A Zoo config's ``policy_kwargs`` string (``"dict(net_arch=[64, 64])"`` or ``"{'net_arch': [64, 64]}"``) read
+    without ``eval``: keyword values must be Python literals (numbers, strings, lists, tuples, dicts)."""
+    import ast
+
+    try:
+        node = ast.parse(text.strip(), mode="eval").body
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
+            if any(k.arg is None for k in node.keywords):
+                raise ValueError("** in dict()")
+            return {k.arg: ast.literal_eval(k.value) for k in node.keywords}
+        value = ast.literal_eval(node)
+    except (SyntaxError, ValueError) as err:
+        raise CLIError(
+            f"policy_kwargs {text!r} cannot be read ({err}); allowed: dict(key=literal, ...) or a mapping of literals."
+        ) from err
+    if not isinstance(value, dict):
+        raise CLIError(f"policy_kwargs {text!r} is not a mapping; allowed: dict(key=literal, ...) or a mapping of literals.")
+    return value
+
+
 class StoreDict(argparse.Action):
     """argparse action that turns ``key:value`` items into a dict (as the RL Zoo's ``StoreDict``)."""
 
@@ -40,3 +61,38 @@ class StoreDict(argparse.Action):
             setattr(namespace, self.dest, parse_env_kwargs(values))
         except CLIError as err:
             parser.error(str(err))
+
+
+def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int) -> None:
+    """The flags that pick a model (or planner) and the episodes to fly: ``enjoy``, ``evaluate`` and ``export``."""
+    parser.add_argument("--algo", default="ets_mappo", help="algorithm of the model, or a planner")
+    parser.add_argument("--env", default="METS-v1", help="env id")
+    parser.add_argument("-f", "--folder", default="logs", help="log folder of the runs")
+    parser.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
+    parser.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
+    parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
+    parser.add_argument("--episodes", type=int, default=episodes, help="episodes to fly")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i: seed + i)")
+    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
+
+
+def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace):
+    """(policy, env kwargs, model path or None) for parsed :func:`add_policy_arguments` flags; raises CLIError."""
+    from sb3_mets.algos import ALGOS, PLANNERS
+    from sb3_mets.common.run_files import find_model
+    from sb3_mets.common.runs import load_policy
+    from sb3_mets.envs.registration import env_id_problem
+
+    if args.algo not in ALGOS and args.algo not in PLANNERS:
+        raise CLIError(f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")
+    problem = env_id_problem(args.env)
+    if problem is not None:
+        parser.error(f"--env {problem}")
+    if args.episodes < 1:
+        parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
+    model_path = args.model
+    if args.algo not in PLANNERS and model_path is None:
+        model_path = find_model(args.algo, args.folder, args.env, args.exp_id, args.load_best)
+    policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=args.seed)
+    return policy, env_kwargs, model_path

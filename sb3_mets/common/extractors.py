@@ -15,7 +15,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from sb3_mets.common.conv_lstm import ConvLSTM
-from sb3_mets.common.mlp import run_layers
+from sb3_mets.common.mlp import mlp
 from sb3_mets.common.noisy import NoisyLinear
 
 __all__ = ["STEEExtractor", "StateMLPExtractor"]
@@ -34,11 +34,7 @@ class StateMLPExtractor(BaseFeaturesExtractor):
         net_arch = list(net_arch)
         super().__init__(observation_space, features_dim=net_arch[-1])
         n_in = int(th.tensor(observation_space.shape).prod())
-        layers: list[nn.Module] = [nn.Flatten(), nn.LayerNorm(n_in)]
-        for n_out in net_arch:
-            layers += [nn.Linear(n_in, n_out), nn.ReLU()]
-            n_in = n_out
-        self.net = nn.Sequential(*layers)
+        self.net = nn.Sequential(nn.Flatten(), *mlp(n_in, net_arch, None, normalize_input=True))
 
     def initial_state(self, n: int, device=None) -> None:
         return None
@@ -48,7 +44,7 @@ class StateMLPExtractor(BaseFeaturesExtractor):
         if observations.dim() == 5:
             T, N = observations.shape[:2]
             return self.net(observations.flatten(0, 1)).reshape(T, N, -1), None
-        return run_layers(self.net, observations), None  # (acting: see run_layers)
+        return self.net(observations), None
 
 
 class STEEExtractor(BaseFeaturesExtractor):

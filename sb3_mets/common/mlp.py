@@ -1,59 +1,26 @@
-"""Small networks the learners share."""
+"""The MLP builder the learners share, on SB3's ``create_mlp``, and the state encoder built with it."""
 
 from __future__ import annotations
 
-import torch as th
-import torch.nn.functional as F
+from stable_baselines3.common.torch_layers import create_mlp
 from torch import nn
 
-__all__ = ["mlp", "StateEncoder", "run_layers"]
+__all__ = ["mlp", "StateEncoder"]
 
 
-def mlp(in_dim: int, net_arch: list[int], out_dim: int, normalize_input: bool = False) -> nn.Sequential:
-    """[LayerNorm] -> (Linear -> ReLU) per hidden size -> Linear(out_dim)."""
+def mlp(
+    in_dim: int,
+    net_arch: list[int],
+    out_dim: int | None,
+    normalize_input: bool = False,
+    activation_fn: type[nn.Module] = nn.ReLU,
+) -> nn.Sequential:
+    """[LayerNorm] -> (Linear -> activation) per hidden size -> [Linear(out_dim)]: SB3's ``create_mlp`` behind
+    an optional LayerNorm of the input. ``out_dim=None``: no output layer (the last hidden layer's
+    activations are the output, of size ``net_arch[-1]``)."""
     layers: list[nn.Module] = [nn.LayerNorm(in_dim)] if normalize_input else []
-    last = in_dim
-    for size in net_arch:
-        layers += [nn.Linear(last, size), nn.ReLU()]
-        last = size
-    layers.append(nn.Linear(last, out_dim))
+    layers += create_mlp(in_dim, -1 if out_dim is None else out_dim, list(net_arch), activation_fn)
     return nn.Sequential(*layers)
-
-
-def run_layers(layers, x: th.Tensor) -> th.Tensor:
-    """``layers(x)`` for a module, or a tuple or (nested) ``nn.Sequential`` of modules applied in turn.
-
-    In ``torch.inference_mode`` (acting during rollouts: one small batch per VecEnv step) it calls the
-    functional forms of Linear, LayerNorm, ReLU, Flatten and Identity directly, which is what their
-    ``forward`` calls (the same values to the bit), and any other module as usual: the Python cost of
-    ``Module.__call__`` and Sequential's loop (≈ 5 µs a layer once an env step has evicted the caches) is a
-    third of the MLP actor's and critic's time there. Forward hooks on those layers are not run in that
-    mode. Elsewhere (training, with autograd) it calls the modules.
-    """
-    if th.is_inference_mode_enabled():
-        return _run_functional(layers, x)
-    for layer in layers if type(layers) is tuple else (layers,):
-        x = layer(x)
-    return x
-
-
-def _run_functional(layers, x: th.Tensor) -> th.Tensor:
-    kind = type(layers)
-    if kind is nn.Sequential or kind is tuple:
-        for layer in layers:
-            x = _run_functional(layer, x)
-        return x
-    if kind is nn.Linear:
-        return F.linear(x, layers.weight, layers.bias)
-    if kind is nn.ReLU:
-        return th.relu(x)
-    if kind is nn.LayerNorm:
-        return F.layer_norm(x, layers.normalized_shape, layers.weight, layers.bias, layers.eps)
-    if kind is nn.Flatten:
-        return x.flatten(layers.start_dim, layers.end_dim)
-    if kind is nn.Identity:
-        return x
-    return layers(x)
 
 
 class StateEncoder(nn.Sequential):
@@ -63,5 +30,5 @@ class StateEncoder(nn.Sequential):
         size = 1
         for d in state_shape:
             size *= int(d)
-        super().__init__(nn.Flatten(start_dim=-len(state_shape)), nn.LayerNorm(size), nn.Linear(size, out_dim), nn.ReLU())
+        super().__init__(nn.Flatten(start_dim=-len(state_shape)), *mlp(size, [out_dim], None, normalize_input=True))
         self.out_dim = out_dim

@@ -166,7 +166,15 @@ class METSBatchEnv:
         raise AttributeError(f"{type(self).__name__} attributes are read-only views (tried to set {attr_name!r}).")
 
     def env_method(self, method_name: str, *method_args, indices: Indices = None, **method_kwargs) -> list[Any]:
+        if method_name == "action_masks":  # one row per slot (a copy's view holds all its UAVs' rows)
+            masks = self.action_masks()
+            return [masks[s] for s in self._get_indices(indices)]
         return [getattr(view, method_name)(*method_args, **method_kwargs) for view in self._slot_views(indices)]
+
+    def action_masks(self) -> np.ndarray:
+        """(num_envs, 9): each slot's moves that do not end within ``d_safe`` of a known obstacle ("stay"
+        always allowed), what sb3-contrib's MaskablePPO reads through ``env_method("action_masks")``."""
+        return self.core.action_masks().reshape(self.num_envs, 9)
 
     def env_is_wrapped(self, wrapper_class, indices: Indices = None) -> list[bool]:
         return [False for _ in self._get_indices(indices)]

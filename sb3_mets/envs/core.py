@@ -352,6 +352,15 @@ class METSCore:
             out[rows, np.flatnonzero(np.arange(U) != j)[None, :], others, self.uav_cell[:, j : j + 1]] = 1.0
         return out.reshape(B, U, layout.n_planes, self.nx, self.ny)
 
+    def action_masks(self) -> np.ndarray:
+        """Per UAV, the moves allowed by the known obstacles, (n_copies, n_uavs, 9) bool: a move is masked when
+        it would end within ``d_safe`` of a known obstacle (the UAVs cannot know the others); "stay" is always
+        allowed. What sb3-contrib's MaskablePPO reads (``action_masks()``), and ``mask_known_obstacles``."""
+        cells = self.geometry.move[self.uav_cell] + self._row_start[:, :, None]  # (B, U, 9) each move's cell
+        allowed = ~self.obstacles.known_unsafe.reshape(-1)[cells]
+        allowed[..., 8] = True
+        return allowed
+
     # ------------------------------------------------------------------ metrics and views
     def metrics(self, i: int) -> dict[str, float]:
         """The episode metrics of SPEC §4 for copy ``i`` so far."""
@@ -458,6 +467,11 @@ class CopyViews:
     def metrics(self) -> dict[str, float]:
         """The episode metrics of SPEC §4 so far."""
         return self.core.metrics(self.copy_index)
+
+    def action_masks(self) -> np.ndarray:
+        """(n_uavs, 9) the moves each UAV may take without ending within ``d_safe`` of a known obstacle, in
+        agent order (see :meth:`METSCore.action_masks`)."""
+        return self.core.action_masks()[self.copy_index]
 
 
 class CopyView(CopyViews):

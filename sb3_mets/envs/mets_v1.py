@@ -127,6 +127,11 @@ class METSParallelEnv(CopyViews, ParallelEnv):
         states = self.core.agent_states()[0]
         return {a: {"obs": flat[i], "state": states[i]} for i, a in enumerate(self.possible_agents)}
 
+    def action_mask(self, agent: str) -> np.ndarray:
+        """(9,) the moves ``agent`` may take without ending within ``d_safe`` of a known obstacle ("stay" always
+        allowed); ``action_masks()`` gives every UAV's, (n_uavs, 9) in agent order."""
+        return self.action_masks()[self.agent_name_mapping[agent]]
+
     def state(self) -> np.ndarray:
         """The global state (SPEC §3): shared planes, see :meth:`METSCore.shared_state`."""
         return self.core.shared_state()[0]

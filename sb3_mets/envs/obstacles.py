@@ -13,7 +13,8 @@ class ObstacleMaps:
     """Obstacle maps of ``n_copies`` copies, (n_copies, cells + 1) each (the last column is the sink).
 
     ``true``: an obstacle stands there (the sink too: it reads as one in the LSFV); ``collide``: a UAV there is
-    within ``d_safe`` of an obstacle (Eq. 5); ``known``: the UAVs have sensed it (the sink is known). A UAV
+    within ``d_safe`` of an obstacle (Eq. 5); ``known``: the UAVs have sensed it (the sink is known);
+    ``known_unsafe``: a UAV there would be within ``d_safe`` of a known obstacle (the action masks). A UAV
     senses the obstacles within its LSFV window (SPEC §2 phase 3); :meth:`discover` finds them with bit
     masks: each cell holds the mask of the obstacles whose window holds it (one 64-bit word per 64
     obstacles, made when the obstacles are placed), each copy the mask of its obstacles not yet known, and
@@ -27,6 +28,7 @@ class ObstacleMaps:
         self.true = np.zeros((B, stride), dtype=bool)
         self.collide = np.zeros((B, stride), dtype=bool)
         self.known = np.zeros((B, stride), dtype=bool)
+        self.known_unsafe = np.zeros((B, stride), dtype=bool)
         self._row_start = (np.arange(B) * stride)[:, None]
         self._window_ext = np.vstack([g.lsfv_window, np.full((1, g.lsfv_window.shape[1]), g.sink)])  # + the sink's row
         self._allocate(n_obstacles)
@@ -65,6 +67,7 @@ class ObstacleMaps:
         sink = self.geometry.sink
         self.known[idx] = False
         self.known[idx, sink] = True
+        self.known_unsafe[idx] = False
         self._unknown[idx] = _pack_bits(self.cells[idx] != sink, self._unknown.shape[1])
 
     def _mark_windows(self, idx: np.ndarray) -> None:
@@ -94,6 +97,8 @@ class ObstacleMaps:
         rows = rows[r]
         cells = self.cells[rows, k]
         self.known[rows, cells] = True
+        self.known_unsafe[rows[:, None], self.geometry.safety_disc[cells]] = True
+        self.known_unsafe[rows, self.geometry.sink] = False
         return rows, cells
 
 

@@ -72,6 +72,23 @@ class SuperSuitVecEnv(SB3VecEnvWrapper):
             infos[i]["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
         return observations, rewards, dones, infos
 
+    def env_method(self, method_name: str, *method_args, indices=None, **method_kwargs) -> list[Any]:
+        if method_name == "action_masks":  # one row per slot, as the native VecEnv gives them
+            masks = self.action_masks()
+            return [masks[s] for s in (range(self.num_envs) if indices is None else np.atleast_1d(indices))]
+        return super().env_method(method_name, *method_args, indices=indices, **method_kwargs)
+
+    def action_masks(self) -> np.ndarray:
+        """(num_envs, 9): each slot's moves that do not end within ``d_safe`` of a known obstacle."""
+        return np.concatenate([venv.par_env.action_masks() for venv in self.venv.vec_envs])
+
+    def getattr_recursive(self, name: str):
+        """SuperSuit's wrapper finds none of its own attributes for the wrappers above it (SB3's
+        ``VecEnvWrapper.__getattr__`` asks here): this one's methods first."""
+        if hasattr(type(self), name):
+            return getattr(self, name)
+        return super().getattr_recursive(name)
+
     def get_attr(self, attr_name: str, indices=None) -> list[Any]:
         if attr_name == "render_mode":
             return [self.render_mode] * self.num_envs

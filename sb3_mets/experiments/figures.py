@@ -91,21 +91,9 @@ def plot_curves(
 
 def plot_snapshots(policy: Any, env_kwargs: dict, seed: int, path: str, steps=(1, 10, 30, 50), title: str = "") -> str:
     """Fig. 10: one episode (seed ``seed``, deterministic) drawn after the given steps."""
-    from sb3_mets.enjoy import _batch
-    from sb3_mets.envs import mets_v1
+    from sb3_mets.common.runs import record_flight
 
-    env = mets_v1.parallel_env(render_mode="rgb_array", **env_kwargs)
-    obs, _ = env.reset(seed=seed)
-    agents = list(env.possible_agents)
-    wanted = [s for s in steps if s <= env.config.max_steps]
-    frames, t = {}, 0
-    while env.agents and t < max(wanted):
-        actions, _ = policy.predict(_batch(obs, agents), deterministic=True)
-        obs, _, _, _, _ = env.step(dict(zip(agents, np.asarray(actions).reshape(-1).tolist())))
-        t += 1
-        if t in wanted:
-            frames[t] = env.render()
-    env.close()
+    frames = record_flight(policy, env_kwargs, seed, steps=[s for s in steps if s > 0])
     fig, axes = _figure(1, len(frames), size=(4.2, 4.0))
     for ax, (t, frame) in zip(axes.flat, frames.items()):
         ax.imshow(frame)

@@ -117,8 +117,7 @@ class EvalJob:
         """The evaluation's JSON (computed once; a later run reads the cached file)."""
         import json
 
-        from sb3_mets.enjoy import load_policy
-        from sb3_mets.evaluate import evaluate, write_evaluation
+        from sb3_mets.common.runs import fly, load_policy, write_evaluation
 
         path = self.prefix + ".json"
         digest = _sha256(self.model_path) if self.model_path else None
@@ -128,7 +127,7 @@ class EvalJob:
             if cached.get("model_sha256") == digest:  # the same model: reuse (a retrained one is evaluated again)
                 return cached
         policy, env_kwargs = load_policy(self.algo, self.model_path, dict(self.scenario), seed=self.eval_seed)
-        results = evaluate(policy, env_kwargs, self.episodes, self.eval_seed)
+        results = fly(policy, env_kwargs, self.episodes, self.eval_seed)
         meta = {"algo": self.algo, "train_seed": self.seed, "model": self.model_path, "model_sha256": digest}
         meta["scenario"] = dict(self.scenario)
         meta.update(env_kwargs=env_kwargs, episodes=self.episodes, seed=self.eval_seed, deterministic=True)

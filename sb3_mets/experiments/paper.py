@@ -182,7 +182,7 @@ def run_paper(
 
 
 def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report) -> list[str]:
-    from sb3_mets.enjoy import load_policy
+    from sb3_mets.common.runs import load_policy
 
     folder = os.path.join(out, "figures")
     n_uavs = 3
@@ -229,7 +229,7 @@ def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_
 def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
     """Decision time per UAV (cached in ``out/decision_times.json``): ETS-MAPPO actors for 3–10 UAVs on a 20 × 20
     map and 3 UAVs on 20–50 maps, one UAV's observation in, its action out (as the benchmark)."""
-    from sb3_mets.benchmark import bench_latency
+    from sb3_mets.common.measure import bench_latency
 
     path = os.path.join(out, "decision_times.json")
     if os.path.isfile(path):
@@ -245,7 +245,7 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
 
 
 def _write_report(out, tables, figures, failures, budget, seeds) -> None:
-    from sb3_mets.benchmark import machine_info
+    from sb3_mets.common.measure import machine_info
 
     info = machine_info()
     lines = [

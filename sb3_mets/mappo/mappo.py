@@ -19,8 +19,6 @@ zeroed at episode starts, stored at every chunk start, and training unrolls chun
 
 from __future__ import annotations
 
-import os
-from concurrent.futures import ThreadPoolExecutor
 from typing import Any, ClassVar, TypeVar
 
 import numpy as np
@@ -33,29 +31,55 @@ from stable_baselines3.common.utils import FloatSchedule, explained_variance, ob
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_mets.common.buffers import ChunkedDictRolloutBuffer
+from sb3_mets.common.buffers import ChunkedDictRolloutBuffer, ChunkSamples
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
 from sb3_mets.common.mets_model import METSModelMixin
 from sb3_mets.mappo.policies import MAPPOPolicy
 
-__all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO"]
+__all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO", "actor_loss", "critic_loss", "approx_kl"]
 
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
 
-_CRITIC_THREADS: dict[int, ThreadPoolExecutor] = {}
+def actor_loss(
+    log_prob: th.Tensor, old_log_prob: th.Tensor, advantages: th.Tensor, entropy: th.Tensor, clip_range: float, ent_coef: float
+) -> tuple[th.Tensor, th.Tensor, th.Tensor]:
+    """Eq. 17, as a loss to minimise: -(E[min(r A, clip(r, 1 - ε, 1 + ε) A)] + σ E[S]), with r = π / π_old.
+
+    Returns (loss, policy loss -E[min(...)], entropy loss -E[S]); the loss is the policy loss plus σ times the
+    entropy loss.
+    """
+    ratio = th.exp(log_prob - old_log_prob)
+    policy_loss = -th.min(ratio * advantages, th.clamp(ratio, 1 - clip_range, 1 + clip_range) * advantages).mean()
+    entropy_loss = -entropy.mean()
+    return policy_loss + ent_coef * entropy_loss, policy_loss, entropy_loss
 
 
-def _critic_thread() -> ThreadPoolExecutor:
-    """One worker thread, on one torch thread, shared by the models of this process (not a model attribute:
-    nothing to exclude from saving or copying). Keyed by process id: a forked child has no copy of the
-    parent's thread, and gets its own."""
-    pid = os.getpid()
-    if pid not in _CRITIC_THREADS:
-        _CRITIC_THREADS[pid] = ThreadPoolExecutor(
-            1, thread_name_prefix="mappo-critic-update", initializer=th.set_num_threads, initargs=(1,)
-        )
-    return _CRITIC_THREADS[pid]
+def critic_loss(
+    values_norm: th.Tensor,
+    old_values_norm: th.Tensor,
+    returns_norm: th.Tensor,
+    clip_range_vf: float | None,
+    huber_delta: float,
+) -> th.Tensor:
+    """Eq. 20 with the Huber loss H (official MAPPO) for the square, on normalized values and returns:
+    E[max(H(R - V), H(R - (V_old + clip(V - V_old, -ε, ε))))]; E[H(R - V)] when ``clip_range_vf`` is None."""
+
+    def huber(error: th.Tensor) -> th.Tensor:
+        return F.huber_loss(error, th.zeros_like(error), reduction="none", delta=huber_delta)
+
+    loss = huber(returns_norm - values_norm)
+    if clip_range_vf is not None:
+        clipped = old_values_norm + th.clamp(values_norm - old_values_norm, -clip_range_vf, clip_range_vf)
+        loss = th.max(loss, huber(returns_norm - clipped))
+    return loss.mean()
+
+
+def approx_kl(log_prob: th.Tensor, old_log_prob: th.Tensor) -> float:
+    """The approximate KL(π_old ‖ π) of a minibatch, E[(r - 1) - log r] (Schulman's k3 estimator, as SB3's PPO)."""
+    with th.no_grad():
+        log_ratio = log_prob - old_log_prob
+        return th.mean(th.exp(log_ratio) - 1 - log_ratio).item()
 
 
 class MAPPO(METSModelMixin, OnPolicyAlgorithm):
@@ -81,12 +105,6 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     :param noisy_rollouts: keep the critic's NoisyNet noise on while collecting rollouts (it is always on in
         training updates and off for deterministic prediction)
     :param target_kl: stop an epoch early when the approximate KL exceeds this (None: never)
-    :param parallel_updates: on each minibatch, run the critic's update in a second thread beside the
-        actor's (they share no parameters), each on one torch thread, when torch has 2+ threads and there
-        is no ``target_kl``. None (default): for a feed-forward critic only, where it cuts ``mappo``'s
-        update time by ≈ 13% on 2 cores; a recurrent critic (STEE) costs several times the actor, and on one
-        thread it loses more than the overlap gains (docs/PERFORMANCE.md). The same seed gives the same run
-        either way, though not the same bits as the other setting (a matrix product on 1 thread vs 2).
     :param n_agents: UAVs per env copy (consecutive VecEnv slots); None: read from the METS env's config.
         A team critic (``policy_kwargs={"team_critic": True}``, the default) runs once per copy.
     """
@@ -118,7 +136,6 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         chunk_length: int = 10,
         noisy_rollouts: bool = True,
         target_kl: float | None = None,
-        parallel_updates: bool | None = None,
         n_agents: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -161,7 +178,6 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self.chunk_length = chunk_length
         self.noisy_rollouts = noisy_rollouts
         self.target_kl = target_kl
-        self.parallel_updates = parallel_updates
         self._bind_mets_env(n_agents)
         self._check_values()
         if _init_setup_model:
@@ -175,8 +191,6 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             problems.append(f"batch_size={self.batch_size} must be >= 1 or None")
         if self.n_epochs < 1:
             problems.append(f"n_epochs={self.n_epochs} must be >= 1")
-        if self.parallel_updates not in (None, True, False):
-            problems.append(f"parallel_updates={self.parallel_updates!r} must be True, False or None (automatic)")
         if problems:
             raise ValueError(f"{type(self).__name__}: " + "; ".join(problems) + ".")
         if self.env is not None:
@@ -270,6 +284,27 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         """Normalized values -> values, with the value statistics of now (they change in ``train`` only)."""
         return self.policy.value_norm.frozen_denormalizer() if self.use_value_norm else lambda values_norm: values_norm
 
+    def _bootstrap_time_limits(self, rewards: np.ndarray, dones: np.ndarray, infos: list[dict], denormalize) -> None:
+        """At a time-limit end, add γ V(terminal state) to the reward of each slot of the group (in place): the
+        episode was cut, not ended, so its return goes on (SB3's PPO does the same per slot). The critic reads
+        the terminal state from its carried state, which is not reset."""
+        G = self.critic_group
+        truncated = [
+            i
+            for i in range(0, len(dones), G)
+            if dones[i] and infos[i].get("TimeLimit.truncated", False) and "terminal_observation" in infos[i]
+        ]
+        if not truncated:
+            return
+        groups = [i // G for i in truncated]
+        terminal = th.as_tensor(np.stack([infos[i]["terminal_observation"]["state"] for i in truncated]), device=self.device)
+        state = None if self._critic_state is None else self._critic_state[groups]
+        with th.inference_mode():
+            v_norm, _ = self.policy.critic_values(terminal, state, th.zeros(len(groups), device=self.device))
+        v_term = denormalize(v_norm).cpu().numpy()
+        for j, i in enumerate(truncated):
+            rewards[i : i + G] += self.gamma * v_term[j]
+
     def collect_rollouts(
         self, env: VecEnv, callback: BaseCallback, rollout_buffer: ChunkedDictRolloutBuffer, n_rollout_steps: int
     ) -> bool:
@@ -302,24 +337,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             self._update_info_buffer(infos, dones)
             n_steps += 1
 
-            # time-limit ends: bootstrap with V(terminal state), the critic state running on (no reset)
-            G = self.critic_group
-            truncated = [
-                i
-                for i in range(0, len(dones), G)
-                if dones[i] and infos[i].get("TimeLimit.truncated", False) and "terminal_observation" in infos[i]
-            ]
-            if truncated:
-                groups = [i // G for i in truncated]
-                terminal = th.as_tensor(
-                    np.stack([infos[i]["terminal_observation"]["state"] for i in truncated]), device=self.device
-                )
-                state = None if self._critic_state is None else self._critic_state[groups]
-                with th.inference_mode():
-                    v_norm, _ = self.policy.critic_values(terminal, state, th.zeros(len(groups), device=self.device))
-                v_term = denormalize(v_norm).cpu().numpy()
-                for j, i in enumerate(truncated):
-                    rewards[i : i + G] += self.gamma * v_term[j]
+            self._bootstrap_time_limits(rewards, dones, infos, denormalize)
 
             rollout_buffer.add(
                 {**self._last_obs, "state": critic_in.cpu().numpy()},
@@ -342,7 +360,84 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         return True
 
     # ------------------------------------------------------------------ training
-    def _update_learning_rate(self, optimizers) -> None:
+    def train(self) -> None:
+        """``n_epochs`` passes over the rollout in minibatches, each an actor step (Eq. 17) and a critic step
+        (Eq. 20), on advantages normalized over the whole rollout; a ``target_kl`` ends training early."""
+        self.policy.set_training_mode(True)
+        progress = self._current_progress_remaining
+        self._update_learning_rates()
+        clip_range = self.clip_range(progress)
+        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(progress)
+        buffer: ChunkedDictRolloutBuffer = self.rollout_buffer
+        buffer.normalize_advantages()  # over the whole rollout (official MAPPO), not per minibatch (SB3's PPO)
+
+        logs: dict[str, list[float]] = {key: [] for key in ("policy", "entropy", "value", "approx_kl", "clip_fraction")}
+        for epoch in range(self.n_epochs):
+            stop = False
+            for batch in buffer.get_chunks(self.batch_size, chunked=self.recurrent_critic):
+                self.policy.reset_noise()
+                actor_logs = self._actor_step(batch, clip_range)
+                logs["approx_kl"].append(actor_logs["approx_kl"])
+                if actor_logs["stop"]:
+                    stop = True
+                    if self.verbose >= 1:
+                        print(f"Early stopping at epoch {epoch} because of reaching max kl: {actor_logs['approx_kl']:.2f}")
+                    break
+                logs["value"].append(self._critic_step(batch, clip_range_vf))
+                for key in ("policy", "entropy", "clip_fraction"):
+                    logs[key].append(actor_logs[key])
+            self._n_updates += 1
+            if stop:
+                break
+        self._log_training(logs, clip_range)
+
+    def _actor_step(self, batch: ChunkSamples, clip_range: float) -> dict[str, Any]:
+        """One actor step on a minibatch: Eq. 17 (:func:`actor_loss`) over its UAV-steps, unless its approximate
+        KL ends training (``stop``)."""
+        log_prob, entropy = self.policy.evaluate_actions(batch.obs.flatten(0, 2), batch.actions.long().flatten())
+        old_log_prob, advantages = batch.old_log_prob.flatten(), batch.advantages.flatten()
+        loss, policy_loss, entropy_loss = actor_loss(log_prob, old_log_prob, advantages, entropy, clip_range, self.ent_coef)
+        kl = approx_kl(log_prob, old_log_prob)
+        stop = self._kl_stops(kl)
+        if not stop:
+            self._optimizer_step(self.policy.actor_optimizer, loss, self.policy.actor_parameters)
+        with th.no_grad():
+            clip_fraction = th.mean((th.abs(th.exp(log_prob - old_log_prob) - 1) > clip_range).float()).item()
+        return {
+            "policy": policy_loss.item(),
+            "entropy": entropy_loss.item(),
+            "clip_fraction": clip_fraction,
+            "approx_kl": kl,
+            "stop": stop,
+        }
+
+    def _kl_stops(self, kl: float) -> bool:
+        """Whether a minibatch's approximate KL ends this rollout's training (SB3's PPO: above 1.5 ``target_kl``)."""
+        return self.target_kl is not None and kl > 1.5 * self.target_kl
+
+    def _critic_step(self, batch: ChunkSamples, clip_range_vf: float | None) -> float:
+        """One critic step on a minibatch: Eq. 20 (:func:`critic_loss`) over its critic-steps (one per team with a
+        team critic), on returns normalized by the running statistics, which this minibatch's returns update
+        first; a recurrent critic unrolls each chunk from its stored state."""
+        values_norm, _ = self.policy.critic_values_of_input(batch.states, batch.critic_states, batch.episode_starts)
+        returns = batch.returns.flatten()
+        if self.use_value_norm:
+            self.policy.value_norm.update(returns)
+            returns = self.policy.value_norm.normalize(returns)
+        loss = critic_loss(values_norm.flatten(), batch.old_values_norm.flatten(), returns, clip_range_vf, self.huber_delta)
+        self._optimizer_step(self.policy.critic_optimizer, self.vf_coef * loss, self.policy.critic_parameters)
+        return loss.item()
+
+    def _optimizer_step(self, optimizer: th.optim.Optimizer, loss: th.Tensor, parameters: list[th.nn.Parameter]) -> None:
+        """A gradient step on ``loss``, its gradient norm clipped to ``max_grad_norm``."""
+        optimizer.zero_grad()
+        loss.backward()
+        th.nn.utils.clip_grad_norm_(parameters, self.max_grad_norm)
+        optimizer.step()
+
+    def _update_learning_rates(self) -> None:
+        """The actor's and the critic's learning rates from their schedules (SB3's ``_update_learning_rate``
+        knows one optimizer and one schedule)."""
         actor_lr = self.lr_schedule(self._current_progress_remaining)
         critic_lr = self.critic_lr_schedule(self._current_progress_remaining)
         self.logger.record("train/learning_rate", actor_lr)
@@ -350,117 +445,15 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         update_learning_rate(self.policy.actor_optimizer, actor_lr)
         update_learning_rate(self.policy.critic_optimizer, critic_lr)
 
-    def _huber(self, error: th.Tensor) -> th.Tensor:
-        return F.huber_loss(error, th.zeros_like(error), reduction="none", delta=self.huber_delta)
-
-    def _actor_update(self, batch, clip_range: float) -> tuple[float, float, float, float]:
-        """One step of the actor on a minibatch: the clipped surrogate (Eq. 17) with an entropy bonus.
-        Returns (policy loss, entropy loss, clip fraction, approximate KL)."""
-        obs = batch.observations
-        flat_obs = obs["obs"].flatten(0, 2)
-        actions = batch.actions.long().flatten()
-        log_prob, entropy = self.policy.evaluate_actions(flat_obs, actions)
-        old_log_prob = batch.old_log_prob.flatten()
-        advantages = batch.advantages.flatten()
-        log_ratio = log_prob - old_log_prob
-        ratio = th.exp(log_ratio)
-        policy_loss = -th.min(advantages * ratio, advantages * th.clamp(ratio, 1 - clip_range, 1 + clip_range)).mean()
-        entropy_loss = -entropy.mean()
-        with th.no_grad():
-            approx_kl = th.mean((ratio - 1) - log_ratio).item()
-            clip_fraction = th.mean((th.abs(ratio - 1) > clip_range).float()).item()
-        if not self._kl_stops(approx_kl):  # (no step when training stops here)
-            self.policy.actor_optimizer.zero_grad()
-            (policy_loss + self.ent_coef * entropy_loss).backward()
-            th.nn.utils.clip_grad_norm_(self.policy.actor_parameters, self.max_grad_norm)
-            self.policy.actor_optimizer.step()
-        return policy_loss.item(), entropy_loss.item(), clip_fraction, approx_kl
-
-    def _kl_stops(self, approx_kl: float) -> bool:
-        """Whether the approximate KL of a minibatch ends this rollout's training (``target_kl``)."""
-        return self.target_kl is not None and approx_kl > 1.5 * self.target_kl
-
-    def _critic_update(self, batch, clip_range_vf: float | None) -> float:
-        """One step of the critic on a minibatch: Huber loss on normalized returns, clipped in the max form
-        (Eq. 20); one critic per slot group, on its first slot's state, returns and old values (T, N)."""
-        obs = batch.observations
-        value_norm = self.policy.value_norm
-        values_norm, _ = self.policy.critic_values_of_input(
-            obs["state"][:, :, 0], batch.critic_states, batch.episode_starts[:, :, 0]
-        )
-        values_norm = values_norm.flatten()
-        returns = batch.returns[:, :, 0].flatten()
-        if self.use_value_norm:
-            value_norm.update(returns)
-            returns = value_norm.normalize(returns)
-        loss_unclipped = self._huber(returns - values_norm)
-        if clip_range_vf is not None:
-            old = batch.old_values_norm[:, :, 0].flatten()
-            clipped = old + th.clamp(values_norm - old, -clip_range_vf, clip_range_vf)
-            value_loss = th.max(loss_unclipped, self._huber(returns - clipped)).mean()
-        else:
-            value_loss = loss_unclipped.mean()
-        self.policy.critic_optimizer.zero_grad()
-        (self.vf_coef * value_loss).backward()
-        th.nn.utils.clip_grad_norm_(self.policy.critic_parameters, self.max_grad_norm)
-        self.policy.critic_optimizer.step()
-        return value_loss.item()
-
-    def _update_pool(self):
-        """The thread for the critic's updates when they run beside the actor's (see ``parallel_updates``),
-        else None."""
-        wanted = not self.recurrent_critic if self.parallel_updates is None else self.parallel_updates
-        if not wanted or self.target_kl is not None or th.get_num_threads() < 2:
-            return None
-        return _critic_thread()
-
-    def train(self) -> None:
-        self.policy.set_training_mode(True)
-        self._update_learning_rate(None)
-        clip_range = self.clip_range(self._current_progress_remaining)
-        clip_range_vf = None if self.clip_range_vf is None else self.clip_range_vf(self._current_progress_remaining)
-        buffer: ChunkedDictRolloutBuffer = self.rollout_buffer
-        buffer.normalize_advantages()
-        value_norm = self.policy.value_norm
-
-        pg_losses, value_losses, entropy_losses, clip_fractions, approx_kls = [], [], [], [], []
-        continue_training = True
-        pool = self._update_pool()
-        n_threads = th.get_num_threads()
-        if pool:  # one thread each: the actor's here, the critic's in the pool (2 each would oversubscribe)
-            th.set_num_threads(1)
-        try:
-            for _epoch in range(self.n_epochs):
-                for batch in buffer.get_chunks(self.batch_size, chunked=self.recurrent_critic):
-                    self.policy.reset_noise()
-                    # the critic's update reads nothing the actor's changes: on 2+ cores it runs beside it
-                    critic_done = pool.submit(self._critic_update, batch, clip_range_vf) if pool else None
-                    policy_loss, entropy_loss, clip_fraction, approx_kl = self._actor_update(batch, clip_range)
-                    approx_kls.append(approx_kl)
-                    if self._kl_stops(approx_kl):  # (no pool with a target_kl)
-                        continue_training = False
-                        if self.verbose >= 1:
-                            print(f"Early stopping at epoch {_epoch} because of reaching max kl: {approx_kl:.2f}")
-                        break
-                    value_loss = critic_done.result() if critic_done else self._critic_update(batch, clip_range_vf)
-                    pg_losses.append(policy_loss)
-                    value_losses.append(value_loss)
-                    entropy_losses.append(entropy_loss)
-                    clip_fractions.append(clip_fraction)
-                self._n_updates += 1
-                if not continue_training:
-                    break
-        finally:
-            th.set_num_threads(n_threads)
-
-        explained_var = explained_variance(buffer.values.flatten(), buffer.returns.flatten())
-        mean, var = value_norm.mean_var()
-        self.logger.record("train/entropy_loss", np.mean(entropy_losses))
-        self.logger.record("train/policy_gradient_loss", np.mean(pg_losses))
-        self.logger.record("train/value_loss", np.mean(value_losses))
-        self.logger.record("train/approx_kl", np.mean(approx_kls))
-        self.logger.record("train/clip_fraction", np.mean(clip_fractions))
-        self.logger.record("train/explained_variance", explained_var)
+    def _log_training(self, logs: dict[str, list[float]], clip_range: float) -> None:
+        buffer = self.rollout_buffer
+        mean, var = self.policy.value_norm.mean_var()
+        self.logger.record("train/entropy_loss", np.mean(logs["entropy"]))
+        self.logger.record("train/policy_gradient_loss", np.mean(logs["policy"]))
+        self.logger.record("train/value_loss", np.mean(logs["value"]))
+        self.logger.record("train/approx_kl", np.mean(logs["approx_kl"]))
+        self.logger.record("train/clip_fraction", np.mean(logs["clip_fraction"]))
+        self.logger.record("train/explained_variance", explained_variance(buffer.values.flatten(), buffer.returns.flatten()))
         self.logger.record("train/value_norm_mean", mean.item())
         self.logger.record("train/value_norm_std", var.sqrt().item())
         self.logger.record("train/n_updates", self._n_updates, exclude="tensorboard")

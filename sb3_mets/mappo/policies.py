@@ -15,33 +15,17 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
-from sb3_mets.common.mlp import run_layers
+from sb3_mets.common.mlp import mlp
 from sb3_mets.common.noisy import reset_noise
 from sb3_mets.common.policies import ObsActorMixin, obs_part
+from sb3_mets.common.speedups import sample_categorical
 from sb3_mets.common.team_state import team_state, team_state_shape
 from sb3_mets.common.value_norm import ValueNorm
 
-__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "sample_categorical"]
+__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS"]
 
 #: critic extractors by name, for YAML files: ``policy_kwargs: "dict(critic_extractor_class='stee')"``
 CRITIC_EXTRACTORS = {"mlp": StateMLPExtractor, "stee": STEEExtractor}
-
-
-def sample_categorical(probs: th.Tensor) -> th.Tensor:
-    """One draw per row of ``probs`` (N, K): what ``torch.multinomial(probs, 1).squeeze(-1)`` returns, from the
-    same random numbers, leaving the generator in the same state (its CPU kernel for one sample divides
-    the probabilities by exponential draws and takes the argmax; ``tests/test_mappo.py`` checks the
-    equality). Written out because the call itself costs ~10 times these three operations at rollout batch
-    sizes (46 against 5 µs per VecEnv step, measured inside a rollout)."""
-    return (probs / th.empty_like(probs).exponential_()).argmax(dim=-1)
-
-
-def _mlp(n_in: int, net_arch: list[int], activation_fn: type[nn.Module]) -> tuple[nn.Sequential, int]:
-    layers: list[nn.Module] = []
-    for n_out in net_arch:
-        layers += [nn.Linear(n_in, n_out), activation_fn()]
-        n_in = n_out
-    return nn.Sequential(*layers), n_in
 
 
 class MAPPOPolicy(ObsActorMixin, BasePolicy):
@@ -112,7 +96,8 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
     def _build(self, lr_schedule: Schedule) -> None:
         obs_dim = int(np.prod(self.observation_space["obs"].shape))
         self.actor_norm = nn.LayerNorm(obs_dim) if self.feature_norm else nn.Identity()
-        self.actor_net, latent = _mlp(obs_dim, self.net_arch, self.activation_fn)
+        self.actor_net = mlp(obs_dim, self.net_arch, None, activation_fn=self.activation_fn)
+        latent = self.net_arch[-1] if self.net_arch else obs_dim
         self.action_dist = make_proba_distribution(self.action_space)
         if not isinstance(self.action_dist, CategoricalDistribution):
             raise ValueError(f"MAPPO supports Discrete actions, got {self.action_space}.")
@@ -137,7 +122,6 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
                 module.apply(partial(self.init_weights, gain=gain))
             if isinstance(self.critic_extractor, StateMLPExtractor):
                 self.critic_extractor.apply(partial(self.init_weights, gain=np.sqrt(2)))
-        self._actor_layers = (self.actor_norm, self.actor_net, self.action_net)  # a tuple: not in the state dict
         self.actor_parameters = [*self.actor_norm.parameters(), *self.actor_net.parameters(), *self.action_net.parameters()]
         self.critic_parameters = [*self.critic_extractor.parameters(), *self.value_net.parameters()]
         self.actor_optimizer = self.optimizer_class(self.actor_parameters, lr=lr_schedule(1), **self.optimizer_kwargs)
@@ -166,17 +150,9 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         return self.action_dist.proba_distribution(action_logits=self.action_logits(obs))
 
     def evaluate_actions(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Log-probability and entropy of ``actions`` under the current actor.
-
-        The operations of ``torch.distributions.Categorical`` (hence the same values to the bit), without
-        building the object and validating its arguments on every minibatch.
-        """
-        logits = self.action_logits(obs)
-        logits = logits - logits.logsumexp(dim=-1, keepdim=True)
-        log_prob = logits.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
-        probs = th.softmax(logits, dim=-1)
-        entropy = -(th.clamp(logits, min=th.finfo(logits.dtype).min) * probs).sum(-1)
-        return log_prob, entropy
+        """Log-probability and entropy of ``actions`` under the current actor."""
+        distribution = self.action_distribution(obs)
+        return distribution.log_prob(actions), distribution.entropy()
 
     #: what :meth:`actor_module` outputs (the ONNX export records it)
     actor_output = "logits"
@@ -187,7 +163,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
 
     def action_logits(self, obs: th.Tensor) -> th.Tensor:
         """Unnormalized log-probabilities of the 9 moves, (N, 9)."""
-        return run_layers(self._actor_layers, obs.float())  # acting: without the modules' call overhead
+        return self.action_net(self.actor_net(self.actor_norm(obs.float())))
 
     def _predict(self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False) -> th.Tensor:
         obs = obs_part(observation)
@@ -196,15 +172,14 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         return self.action_distribution(obs).get_actions(deterministic=False)
 
     def forward(self, obs: dict[str, th.Tensor], deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
-        """Actions and their log-probabilities (the critic runs separately, with its state).
-
-        Samples from the logits directly (the generator SB3 seeds) rather than through a
-        ``torch.distributions`` object, whose construction and checks cost more than the actor itself at
-        rollout batch sizes; see :func:`sample_categorical`.
-        """
-        log_probs = th.log_softmax(self.action_logits(obs["obs"]), dim=-1)
-        actions = log_probs.argmax(dim=-1) if deterministic else sample_categorical(log_probs.exp())
-        return actions, log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+        """Actions and their log-probabilities (the critic runs separately, with its state); drawn by
+        :func:`~sb3_mets.common.speedups.sample_categorical`, the action distribution's draw at less cost."""
+        logits = self.action_logits(obs["obs"])
+        if not deterministic:
+            return sample_categorical(logits)
+        distribution = self.action_dist.proba_distribution(action_logits=logits)
+        actions = distribution.get_actions(deterministic=True)
+        return actions, distribution.log_prob(actions)
 
     # ------------------------------------------------------------------ critic
     @property
@@ -229,7 +204,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
     def critic_values_of_input(self, critic_in: th.Tensor, critic_state: th.Tensor | None, episode_starts):
         """``critic_values`` from images already through :meth:`critic_input` (what the rollout buffer keeps)."""
         features, new_state = self.critic_extractor(critic_in, critic_state, episode_starts)
-        return run_layers(self.value_net, features).squeeze(-1), new_state
+        return self.value_net(features).squeeze(-1), new_state
 
     def reset_noise(self, n_envs: int = 1) -> None:
         """Resample the critic's NoisyNet noise (a no-op without noisy layers)."""

@@ -1,0 +1,69 @@
+"""Facts of the machine a figure was measured on, and the decision time of a loaded actor (Fig. 11): what
+``python -m sb3_mets.benchmark`` and the paper's protocol both report."""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import time
+from typing import Any
+
+import numpy as np
+
+__all__ = ["machine_info", "bench_latency"]
+
+
+def machine_info() -> dict[str, Any]:
+    import gymnasium
+    import pettingzoo
+    import stable_baselines3
+    import supersuit
+    import torch
+
+    import sb3_mets
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "processor": platform.processor() or platform.machine(),
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "torch": torch.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "gymnasium": gymnasium.__version__,
+        "pettingzoo": pettingzoo.__version__,
+        "supersuit": getattr(supersuit, "__version__", "?"),
+        "sb3_mets": sb3_mets.__version__,
+    }
+
+
+def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = False) -> float:
+    """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, of a saved and loaded
+    ETS-MAPPO model (or, with ``onnx``, of its actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor`)."""
+    import os
+
+    import torch as th
+
+    from sb3_mets.envs import make_vec_env
+    from sb3_mets.mappo import ETSMAPPO
+
+    venv = make_vec_env(1, seed=0, obs_type="dict", gcla=True, n_uavs=n_uavs, grid_size=(grid, grid))
+    path = os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.zip")
+    ETSMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(path)
+    model = ETSMAPPO.load(path, device="cpu")
+    obs = venv.reset()
+    one = {"obs": obs["obs"][0], "state": obs["state"][0]}  # one UAV's observation
+    if onnx:
+        from sb3_mets.common.onnx_export import export_actor
+        from sb3_mets.deploy import OnnxActor
+
+        onnx_path, _ = export_actor(model, os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.onnx"), "ets_mappo", model.env_config)
+        model, one = OnnxActor(onnx_path), one["obs"]
+    times = []
+    with th.inference_mode():
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            model.predict(one, deterministic=True)
+            times.append(time.perf_counter() - t0)
+    venv.close()
+    return statistics.median(times)
