@@ -42,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     """rl_zoo3's training flags (``rl_zoo3/train.py``, which builds its parser inside ``train()``, so it cannot be
     reused) with the same names and defaults, then ours. ``--algo``, ``--env`` and ``--vec-env`` are checked by
     :func:`main` (clear messages naming what is allowed) instead of argparse ``choices``."""
-    from rl_zoo3.utils import StoreDict
+    from sb3_mets.common.cli import StoreDict  # rl_zoo3's eval()s the values and answers "invalid syntax" to key=value
 
     p = argparse.ArgumentParser(prog="python -m sb3_mets.train", description=__doc__.split("\n")[0])
     p.add_argument("--algo", default="ets_mappo", help="algorithm")
@@ -50,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-tb", "--tensorboard-log", default="", help="Tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", help="Path to a pretrained agent to continue training")
     p.add_argument("--truncate-last-trajectory", default=True, type=bool, help="(rl_zoo3's; HER only)")
-    p.add_argument("-n", "--n-timesteps", default=-1, type=int, help="Overwrite the number of timesteps (agent-steps)")
+    p.add_argument(
+        "-n", "--n-timesteps", default=-1, type=_budget, help="the training budget in agent-steps (default: the config's)"
+    )
     p.add_argument("--num-threads", default=-1, type=int, help="Number of threads for PyTorch (-1 to use default)")
     p.add_argument("--log-interval", default=-1, type=int, help="Override log interval (-1: no change, -2: no logging)")
     p.add_argument("--eval-freq", default=25000, type=int, help="Evaluate every n agent-steps (negative: never)")
@@ -173,6 +175,17 @@ def _check_writable(folder: str) -> None:
             pass
     except OSError as err:
         raise CLIError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
+
+
+def _budget(text: str) -> int:
+    """``-n``: a positive integer (rl_zoo3 would read any value <= 0 as "the config's budget", silently)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{text!r} is invalid; allowed: a positive integer of agent-steps")
+    return value
 
 
 def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: str | None):

@@ -115,6 +115,21 @@ def test_atomic_writes_keep_the_previous_file(tmp_path):
     assert path.read_text().strip().startswith('{\n  "ok": 1') and os.listdir(tmp_path) == ["results.json"]
 
 
+def test_atomic_writes_keep_the_umasks_mode(tmp_path):
+    old = os.umask(0o022)
+    try:
+        write_json(tmp_path / "a.json", {"ok": 1})
+        assert (os.stat(tmp_path / "a.json").st_mode & 0o777) == 0o644  # readable by the team, as open() gives
+        os.umask(0o077)
+        write_json(tmp_path / "b.json", {"ok": 1})
+        assert (os.stat(tmp_path / "b.json").st_mode & 0o777) == 0o600
+        os.chmod(tmp_path / "a.json", 0o664)
+        write_json(tmp_path / "a.json", {"ok": 2})  # a file written again keeps its own mode
+        assert (os.stat(tmp_path / "a.json").st_mode & 0o777) == 0o664
+    finally:
+        os.umask(old)
+
+
 def test_a_crash_while_saving_a_model_keeps_the_old_one(tmp_path, monkeypatch):
     import torch as th
 

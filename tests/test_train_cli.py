@@ -134,6 +134,8 @@ def test_continue_training_and_enjoy(trained):
         ),
         (["--algo", "mappo", "-f", "bad.yml/logs"], "cannot write to the log folder"),
         (["--resume", "logs/nowhere"], "no args.yml"),
+        (["--algo", "mappo", "-n", "-5"], "'-5' is invalid; allowed: a positive integer of agent-steps"),
+        (["--algo", "mappo", "--env-kwargs", "max_steps=80"], "allowed: key:value, e.g. max_steps:100"),
     ],
 )
 def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, message):

@@ -15,6 +15,14 @@ class CLIError(Exception):
 
 
 def _parse_value(text: str) -> Any:
+    """A Python literal (``(20, 20)``, ``True``, ``5e-4``, as the RL Zoo reads values, but without its
+    ``eval``), else YAML (``lin_5e-4``, ``dict(net_arch=[64])`` and other words stay strings)."""
+    import ast
+
+    try:
+        return ast.literal_eval(text)
+    except (ValueError, SyntaxError):
+        pass
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as err:
@@ -22,7 +30,7 @@ def _parse_value(text: str) -> Any:
 
 
 def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
-    """RL-Zoo style ``key:value`` pairs, values read as YAML: ``gcla:True grid_size:[30,30] max_steps:100``."""
+    """RL-Zoo style ``key:value`` pairs (values: Python literals, else YAML): ``gcla:True grid_size:[30,30]``."""
     out: dict[str, Any] = {}
     for item in items or []:
         if ":" not in item:

@@ -15,8 +15,8 @@ __all__ = ["StepDraws"]
 class StepDraws:
     """The generators of ``n_copies`` copies, and their ``per_step`` uniform values of every step.
 
-    One ``random`` call per copy and step costs about 1 µs, a quarter of a 256-copy step, so each copy draws
-    up to ``max_chunk`` steps' values at once: the same stream as step-by-step calls (a double takes one
+    One ``random`` call per copy and step would be a large share of a many-copy step (docs/PERFORMANCE.md),
+    so each copy draws up to ``max_chunk`` steps' values at once: the same stream as step-by-step calls (a double takes one
     64-bit output of the generator), hence the same values. :meth:`rewind` (called by a reset) steps a
     generator back over the unused rest of its chunk, so that the layout of the next episode comes from the
     same place in the stream as if each step had drawn its own values. A generator that cannot be stepped
