@@ -25,6 +25,7 @@ import contextlib
 import os
 import tempfile
 import time
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -284,6 +285,13 @@ class METSExperimentManager(ExperimentManager):
                 CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model", verbose=1)
             )
         if self.eval_freq > 0 and not self.optimize_hyperparameters:
+            if self.eval_freq > self.n_timesteps:  # else no evaluation at all, and no best_model.zip
+                warnings.warn(
+                    f"--eval-freq {self.eval_freq} is above the budget -n {self.n_timesteps} (agent-steps): evaluating "
+                    f"once, after {self.n_timesteps // slots * slots} agent-steps.",
+                    stacklevel=2,
+                )
+                self.eval_freq = self.n_timesteps
             self.eval_freq = max(self.eval_freq // slots, 1)
             if self.verbose > 0:
                 print("Creating test environment")

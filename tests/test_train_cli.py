@@ -202,3 +202,13 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
     from sb3_mets.common.run_files import read_run_yaml
 
     assert read_run_yaml(str(run / "METS-v1" / "args.yml"))["vec_env"] == "supersuit"
+
+
+def test_an_eval_freq_above_the_budget_evaluates_once_at_the_end(tmp_path):
+    args = [a if a != "600" else "100000" for a in TINY]  # --eval-freq 100000 > -n 1200
+    proc = _run("sb3_mets.train", "--algo", "mappo", "-f", "logs", *args, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "--eval-freq 100000 is above the budget -n 1200" in proc.stderr
+    run = tmp_path / "logs" / "mappo" / "METS-v1_1"
+    assert (run / "best_model.zip").exists()
+    assert len(np.load(run / "evaluations.npz")["timesteps"]) == 1
