@@ -389,9 +389,11 @@ class METSExperimentManager(ExperimentManager):
                 )
                 break
             except Exception as err:  # noqa: BLE001 - see below
-                # workers started together on a fresh database race to create Optuna's tables: the losers
-                # get a unique-key violation, and find the tables there when they try again
-                if attempt == 4 or "IntegrityError" not in type(err).__name__:
+                # workers started together on a fresh database race to create Optuna's tables: the losers get a
+                # unique-key violation or a "relation ... already exists" (PostgreSQL's DuplicateTable), and find
+                # the tables there when they try again
+                racing = "IntegrityError" in type(err).__name__ or "already exists" in str(err)
+                if attempt == 4 or not racing:
                     raise
                 time.sleep(0.5 * (attempt + 1))
         counted = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
