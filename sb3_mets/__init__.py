@@ -8,9 +8,7 @@ and ``make_vec_env`` are public names resolved on first use, as sb3-contrib give
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from sb3_mets.common.lazy import lazy_attributes
 from sb3_mets.envs import METSConfig, make, parallel_env, register_envs
 from sb3_mets.version import __version__
 
@@ -33,12 +31,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        value = getattr(importlib.import_module(_LAZY[name]), name)
-        globals()[name] = value  # resolved once
-        return value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY, globals())
 
 
 def __dir__() -> list[str]:

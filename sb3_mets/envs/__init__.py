@@ -7,9 +7,7 @@ which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does 
 
 from __future__ import annotations
 
-import importlib
-from typing import Any
-
+from sb3_mets.common.lazy import lazy_attributes
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import ACTION_NAMES, METRIC_KEYS, METSCore
 from sb3_mets.envs.mets_v1 import METSParallelEnv, parallel_env, raw_env
@@ -25,10 +23,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    if name in _LAZY:
-        return getattr(importlib.import_module(_LAZY[name]), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_attributes(__name__, _LAZY, globals())
 
 
 __all__ = [

@@ -102,7 +102,6 @@ class METSCore:
         self.draws = StepDraws(B, U * self.disc_size + 2 * T, cfg.max_steps)
         self.uav_cell = np.zeros((B, U), dtype=np.int64)
         self.uav_xy = np.zeros((B, U, 2), dtype=np.int64)
-        self.scanned = np.zeros((B, g.n_cells + 1), dtype=bool)  # scanned at least once this episode
         self.t = np.zeros(B, dtype=np.int64)
         self.total_entropy = np.zeros(B)  # Σ H(b) at the end of the last step
         self.ep_reward = np.zeros(B)
@@ -130,9 +129,17 @@ class METSCore:
         sl = self.obs_layout.slices()
         self._obs_slices = sl
         self._loc_slice = slice(sl["own_cell"].start, sl["other_cells"].stop)
-        # the step (counted from the core's making) at which each cell was last scanned, for phase 4
+        # the step (counted from the core's making) at which each cell was last scanned, and the step at which
+        # each copy's episode began: "scanned this step" (phase 4) and "scanned this episode" (coverage) both
+        # read from it
         self._last_scan = np.zeros((B, g.n_cells + 1), dtype=np.int64)
         self._scan_stamp = 0
+        self._episode_stamp = np.zeros(B, dtype=np.int64)
+
+    @property
+    def scanned(self) -> np.ndarray:
+        """(n_copies, cells + 1) bool: scanned at least once this episode."""
+        return self._last_scan > self._episode_stamp[:, None]
 
     # ------------------------------------------------------------------ seeding, reset, hand-made layouts
     def seed(self, seeds) -> None:
@@ -154,7 +161,7 @@ class METSCore:
         self.uav_xy[idx] = cfg.base
         self.obstacles.discover(self.uav_cell[idx], idx)
         self.tepm.reset(idx)
-        self.scanned[idx] = False
+        self._episode_stamp[idx] = self._scan_stamp
         self.t[idx] = 0
         self.total_entropy[idx] = self.tepm.total_entropy()[idx]
         for arr in (self.ep_reward, self.ep_collisions, self.ep_first, self.ep_again, self.ep_false):
@@ -244,7 +251,6 @@ class METSCore:
         if rows.size:
             self.tepm.mark_obstacles(rows, found)
         flat = self.tepm.scan(self.uav_cell, scan_draws, self.targets.report_prob)
-        self.scanned.reshape(-1)[flat] = True
         self._scan_stamp += 1
         self._last_scan.reshape(-1)[flat] = self._scan_stamp
         return flat

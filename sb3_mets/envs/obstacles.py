@@ -47,8 +47,7 @@ class ObstacleMaps:
             old = self.cells
             self._allocate(cells.shape[1])
             self.cells[:, : old.shape[1]] = old
-            for i in np.setdiff1d(np.arange(self.n_copies), idx):
-                self._mark_windows(np.array([i]))
+            self._mark_windows(np.setdiff1d(np.arange(self.n_copies), idx))
         self.true[idx] = False
         self.true[idx[:, None], cells] = True
         self.true[idx, sink] = True

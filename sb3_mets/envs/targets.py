@@ -91,8 +91,7 @@ class EscapeTargets:
         self._moved[idx] = False
         self.escaped[idx] = 0
         self.first_before_escape[idx] = 0
-        self.report_prob[idx] = self._report[0]
-        self.report_prob[idx[:, None], cells] = self._report[1]
+        self.refresh_reports(idx)
 
     # ------------------------------------------------------------------ searches (SPEC §2 phase 4)
     def record_searches(self, seen: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
