@@ -410,7 +410,9 @@ BENCHMARKS = {
 CORES = {"env": 1, "train": 2, "latency": 1, "soak": 1, "grid": 2}
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
+    from sb3_mets.common.cli import algo_help
+
     parser = argparse.ArgumentParser(prog="python -m sb3_mets.benchmark", description=__doc__.split("\n")[0])
     parser.add_argument("which", choices=[*BENCHMARKS, "all"], help="what to measure")
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
@@ -419,9 +421,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--cores", type=int, default=None, help="CPU cores to pin to (default: 1 for env and latency, 2 for train)"
     )
-    parser.add_argument("--algo", nargs="*", default=None, help="train: algorithms to time (default mappo ets_mappo)")
+    parser.add_argument(
+        "--algo", nargs="*", default=None, help=algo_help("train: algorithms to time (default mappo ets_mappo)", False)
+    )
     parser.add_argument("--episodes", type=int, default=10_000, help="soak: episodes to run")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")

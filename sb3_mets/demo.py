@@ -30,13 +30,18 @@ def run(policy: str, episodes: int, seed: int, out: str, env_kwargs: dict) -> li
     return results
 
 
-def main(argv: list[str] | None = None) -> int:
+def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m sb3_mets.demo", description=__doc__.split("\n")[0])
     parser.add_argument("--policy", choices=sorted(PLANNERS), default="greedy_entropy", help="planner to run")
     parser.add_argument("--episodes", type=int, default=5, help="episodes to run (each seeded seed + i)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the first episode")
     parser.add_argument("--out", default="demo_output", help="folder for metrics.csv and final_state.png")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
     args = parser.parse_args(argv)
     if args.episodes < 1:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")

@@ -5,6 +5,7 @@
     actor = OnnxActor("actor.onnx")            # reads actor.json beside it (written by sb3_mets.export)
     action = actor.act(observation)             # one UAV's flat observation (obs_size,) -> a move 0..8
     actions, _ = actor.predict(batch)           # SB3's signature, (n, obs_size) -> (n,)
+    env = actor.make_env(64, seed=1000)         # the simulated env the actor reads (actor.json's scenario)
 
 The ``.onnx`` file holds only the network's graph and weights; unlike an SB3 ``.zip`` it runs no code
 when loaded. The layout JSON says how the observation is built (SPEC §3) and what the moves mean.
@@ -77,6 +78,30 @@ class OnnxActor:
             actions = (p.cumsum(axis=-1) > self._rng.random((len(p), 1))).argmax(axis=-1)
         actions = actions.astype(np.int64)
         return (actions[0] if single else actions), state
+
+    def make_env(self, n_copies: int = 1, seed: int | None = None, render_mode: str | None = None, **changes: Any):
+        """The env this actor reads, as a torch-free vector env (:class:`~sb3_mets.envs.METSBatchEnv`,
+        ``n_copies * n_uavs`` slots): the layout's ``env_id`` and scenario (``env_config``, flat observations).
+
+        :param n_copies: env copies
+        :param seed: seed of the first reset (copy i gets ``seed + i``)
+        :param render_mode: None or ``"rgb_array"``
+        :param changes: scenario values to change (``max_steps``, ``n_targets``, ...); the keys that set the
+            observation (:data:`~sb3_mets.common.mets_model.SHAPE_KEYS`) must keep the actor's values
+        """
+        from sb3_mets.common.mets_model import scenario_mismatch
+        from sb3_mets.envs import METSBatchEnv, METSConfig
+        from sb3_mets.envs.registration import env_id_problem
+
+        env_id = self.layout.get("env_id", "METS-v0")  # a layout without one was written for METS-v0
+        problem = env_id_problem(env_id)
+        if problem is not None:
+            raise ValueError(f"this actor was exported for env {problem}")
+        kwargs = {**self.layout["env_config"], **changes}
+        message = scenario_mismatch(self.layout["env_config"], kwargs)
+        if message is not None:
+            raise ValueError(message.replace("the model", "the actor"))
+        return METSBatchEnv(n_copies, seed=seed, render_mode=render_mode, config=METSConfig.from_kwargs(**kwargs))
 
     def act(self, observation) -> int:
         """One UAV's move (0..8) from its flat observation."""

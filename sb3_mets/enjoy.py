@@ -16,16 +16,21 @@ import sys
 
 from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
 
-__all__ = ["main"]
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
+    add_policy_arguments(parser, episodes=5)
+    parser.add_argument("--gif", default=None, help="write the first episode as an animated GIF here")
+    parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     from sb3_mets.common.runs import fly, record_flight, report_lines
 
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
-    add_policy_arguments(parser, episodes=5)
-    parser.add_argument("--gif", default=None, help="write the first episode as an animated GIF here")
-    parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         policy, env_kwargs, model_path = policy_from_arguments(parser, args)

@@ -21,7 +21,7 @@ import sys
 
 from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
 
-__all__ = ["default_prefix", "main"]
+__all__ = ["build_parser", "default_prefix", "main"]
 
 
 def default_prefix(algo: str, model_path: str | None, seed: int, env_kwargs: dict) -> str:
@@ -31,12 +31,22 @@ def default_prefix(algo: str, model_path: str | None, seed: int, env_kwargs: dic
     return os.path.join(os.path.dirname(os.path.abspath(model_path)), f"evaluation_seed{seed}{suffix}")
 
 
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mets.evaluate", description=__doc__.split("\n")[0])
+    add_policy_arguments(parser, episodes=20)
+    parser.add_argument(
+        "--out",
+        default=None,
+        help="path prefix of the CSV and JSON files (default: the model's run folder/evaluation_seedS, or "
+        "evaluation/ALGO_seedS for a planner, with the --env-kwargs appended)",
+    )
+    return parser
+
+
 def main(argv: list[str] | None = None) -> int:
     from sb3_mets.common.runs import fly, report_lines, write_evaluation
 
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.evaluate", description=__doc__.split("\n")[0])
-    add_policy_arguments(parser, episodes=20)
-    parser.add_argument("--out", default=None, help="path prefix of the CSV and JSON files (see above)")
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         policy, env_kwargs, model_path = policy_from_arguments(parser, args)

@@ -35,6 +35,8 @@ from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
 from stable_baselines3.common.logger import make_output_format
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import TrainFrequencyUnit
 from stable_baselines3.common.utils import ConstantSchedule, configure_logger
 from stable_baselines3.common.vec_env import VecEnv
 
@@ -111,6 +113,35 @@ def accepted_parameters(cls: type) -> set[str]:
         if not any(p.kind is p.VAR_KEYWORD for p in params):
             break
     return names - {"self", "env", "_init_setup_model"}
+
+
+def budget_overshoot(model, steps: int, n_uavs: int, already: int = 0) -> str | None:
+    """The line that says how far ``model.learn(steps)`` goes past ``steps`` agent-steps, or None if it stops there.
+
+    SB3 checks the budget between whole collections: a rollout of ``n_steps`` VecEnv steps for an on-policy
+    learner, ``train_freq`` VecEnv steps for an off-policy one; each VecEnv step is ``n_envs`` agent-steps.
+    ``already``: the agent-steps a resumed run already has (``steps`` is then what is left of ``-n``).
+    """
+    if steps <= 0:
+        return None
+    if isinstance(model, OnPolicyAlgorithm):
+        unit, what = model.n_steps * model.n_envs, f"a rollout is n_steps {model.n_steps} x {model.n_envs} slots"
+    else:
+        train_freq = getattr(model, "train_freq", None)
+        if train_freq is None or train_freq.unit != TrainFrequencyUnit.STEP:
+            return None  # collections of whole episodes: their length decides
+        unit = train_freq.frequency * model.n_envs
+        what = f"a collection is train_freq {train_freq.frequency} x {model.n_envs} slots"
+    done = -(-steps // unit) * unit
+    if done == steps:
+        return None
+    extra = done - steps
+    budget = f"-n {steps}" if not already else f"what is left of -n {already + steps} after {already} (resumed)"
+    return (
+        f"Budget: {budget} agent-steps ({steps / n_uavs:g} env steps) is not a whole number of collections "
+        f"({what} = {unit} agent-steps): training runs {done} agent-steps ({done / n_uavs:g} env steps), "
+        f"{extra} agent-steps ({extra / n_uavs:g} env steps) past -n."
+    )
 
 
 def default_config_path(algo: str) -> str:
@@ -326,6 +357,7 @@ class METSExperimentManager(ExperimentManager):
         import optuna
 
         from sb3_mets.common.callbacks import METSTrialEvalCallback
+        from sb3_mets.common.mets_model import record_origin
         from sb3_mets.hpo import SAMPLERS
 
         kwargs = self._hyperparams.copy()
@@ -335,6 +367,7 @@ class METSExperimentManager(ExperimentManager):
         kwargs.update(sampled)
         env = self.create_envs(self.n_envs, no_log=True)
         model = ALGOS[self.algo](env=env, seed=self.seed + trial.number, verbose=0, device=self.device, **kwargs)
+        record_origin(model, self.algo)  # a trial's best model says what made it
         eval_env = self.create_envs(self.n_eval_envs, eval_env=True)
         slots = self.n_envs * self.n_uavs
         path = (
@@ -417,6 +450,26 @@ class METSExperimentManager(ExperimentManager):
         write_study_report(study, os.path.join(self.log_folder, self.algo, f"report_{study.study_name}"), self.optimize_metric)
 
     # ------------------------------------------------------------------ training
+    def setup_experiment(self):
+        """rl_zoo3's, then the model is given its records (:func:`~sb3_mets.common.mets_model.record_origin`: the
+        algorithm's name, the env id and the scenario, saved in every .zip it writes; SB3's own PPOs have none)."""
+        from sb3_mets.common.mets_model import record_origin
+
+        results = super().setup_experiment()
+        if results is not None:
+            record_origin(results[0], self.algo)
+        return results
+
+    def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv):
+        """rl_zoo3's (``-i``, ``--resume``), refusing a model made by another sb3_mets algorithm first."""
+        from sb3_mets.common.mets_model import ALGO_RECORD, _saved_data, wrong_model_problem
+
+        data = _saved_data(self.trained_agent)
+        problem = wrong_model_problem(data, self.algo)
+        if problem is not None:
+            raise CLIError(f"-i {self.trained_agent}: {problem[:-1]} (--algo {data[ALGO_RECORD]}).")
+        return super()._load_pretrained_agent(hyperparams, env)
+
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         if self.resume_run is not None:  # the run's own config.yml and args.yml stay as they were
             print(f"Resuming {self.save_path}")
@@ -442,6 +495,9 @@ class METSExperimentManager(ExperimentManager):
         if self.callbacks:
             kwargs["callback"] = self.callbacks
         steps = self.n_timesteps - model.num_timesteps if resume else self.n_timesteps
+        overshoot = budget_overshoot(model, steps, self.n_uavs, already=model.num_timesteps if resume else 0)
+        if overshoot:
+            print(overshoot)
         try:
             if steps > 0:
                 model.learn(steps, reset_num_timesteps=not resume, **kwargs)

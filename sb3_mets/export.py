@@ -17,14 +17,19 @@ import sys
 from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
 from sb3_mets.common.onnx_export import export_actor, sample_observations
 
-__all__ = ["export_actor", "main"]
+__all__ = ["build_parser", "export_actor", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mets.export", description=__doc__.split("\n")[0])
+    add_policy_arguments(parser, episodes=None, planners=False)
+    parser.add_argument("--out", default="actor.onnx", help="the ONNX file (its layout: the same name, .json)")
+    parser.add_argument("--check", type=int, default=2000, help="observations to compare SB3 and ONNX Runtime on")
+    return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.export", description=__doc__.split("\n")[0])
-    add_policy_arguments(parser, episodes=1)
-    parser.add_argument("--out", default="actor.onnx", help="the ONNX file (its layout: the same name, .json)")
-    parser.add_argument("--check", type=int, default=2000, help="observations to compare SB3 and ONNX Runtime on")
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         from sb3_mets.algos import PLANNERS
@@ -35,7 +40,7 @@ def main(argv: list[str] | None = None) -> int:
         onnx_path, json_path = export_actor(model, args.out, args.algo, env_kwargs)
         from sb3_mets.deploy import OnnxActor
 
-        obs = sample_observations(env_kwargs, args.check, seed=args.seed)
+        obs = sample_observations(env_kwargs, args.check, seed=0)
         expected = model.predict(obs, deterministic=True)[0]
         got = OnnxActor(onnx_path).predict(obs)[0]
         agree = float((expected == got).mean())

@@ -7,7 +7,9 @@ keyword arguments; the converter alone turns a stored trial's params back into t
 - MAPPO family: actor and critic learning rates, ``n_steps``, epochs, clip range, entropy coefficient, GAE λ,
   the BPTT chunk length Y, and for the STEE critic its ConvLSTM channels and the NoisyNet σ0;
 - QMIX, IQL: learning rate, batch size, target update interval, exploration fraction, final ε;
-- MADDPG, MATD3: learning rate, critic learning-rate scale, batch size, τ, Gumbel temperature.
+- MADDPG, MATD3: learning rate, critic learning-rate scale, batch size, τ, Gumbel temperature;
+- the independent PPOs (``ippo``, ``ippo_lstm``, ``ippo_masked``): rl_zoo3's own PPO and RecurrentPPO spaces,
+  as they are SB3's algorithms.
 """
 
 from __future__ import annotations
@@ -83,6 +85,24 @@ def _sampler(space, convert):
     return sample
 
 
+def _zoo_ppo():
+    """rl_zoo3's PPO and RecurrentPPO samplers and their converter (``rl_zoo3.hyperparams_opt``, read on first use)."""
+    from rl_zoo3.hyperparams_opt import convert_onpolicy_params, sample_ppo_lstm_params, sample_ppo_params
+
+    return sample_ppo_params, sample_ppo_lstm_params, convert_onpolicy_params
+
+
+def _zoo_sampler(which: int):
+    def sample(trial, n_actions: int = 9, n_envs: int = 1, additional_args: dict | None = None) -> dict[str, Any]:
+        return _zoo_ppo()[which](trial, n_actions, n_envs, additional_args or {})
+
+    return sample
+
+
+def convert_zoo_ppo_params(params: dict[str, Any]) -> dict[str, Any]:
+    return _zoo_ppo()[2](params)
+
+
 CONVERTERS = {
     "mappo": convert_mappo_params,
     "gcla_mappo": convert_mappo_params,
@@ -92,6 +112,9 @@ CONVERTERS = {
     "qmix": convert_plain,
     "maddpg": convert_maddpg_params,
     "matd3": convert_maddpg_params,
+    "ippo": convert_zoo_ppo_params,
+    "ippo_lstm": convert_zoo_ppo_params,
+    "ippo_masked": convert_zoo_ppo_params,
 }
 SAMPLERS = {
     "mappo": _sampler(lambda t: _mappo_space(t, stee=False), convert_mappo_params),
@@ -102,4 +125,7 @@ SAMPLERS = {
     "qmix": _sampler(_q_space, convert_plain),
     "maddpg": _sampler(_maddpg_space, convert_maddpg_params),
     "matd3": _sampler(_maddpg_space, convert_maddpg_params),
+    "ippo": _zoo_sampler(0),
+    "ippo_lstm": _zoo_sampler(1),
+    "ippo_masked": _zoo_sampler(0),
 }

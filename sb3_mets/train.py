@@ -40,16 +40,20 @@ __all__ = ["build_parser", "main"]
 
 def build_parser() -> argparse.ArgumentParser:
     """rl_zoo3's training flags (``rl_zoo3/train.py``, which builds its parser inside ``train()``, so it cannot be
-    reused) with the same names and defaults, then ours. ``--algo``, ``--env`` and ``--vec-env`` are checked by
-    :func:`main` (clear messages naming what is allowed) instead of argparse ``choices``."""
-    from sb3_mets.common.cli import StoreDict  # rl_zoo3's eval()s the values and answers "invalid syntax" to key=value
+    reused) with the same names and defaults, then ours. ``--algo``, ``--env``, ``--vec-env`` and
+    ``--optimize-metric`` are checked by :func:`main` (clear messages naming what is allowed) instead of argparse
+    ``choices``; their help lists the allowed values (the algorithms from ``sb3_mets.algos``)."""
+    from sb3_mets.common.cli import StoreDict, algo_help, env_help  # rl_zoo3's StoreDict eval()s the values
+    from sb3_mets.envs.vec_env import VEC_ENV_KINDS
+    from sb3_mets.hpo import OPTIMIZE_METRICS
 
     p = argparse.ArgumentParser(prog="python -m sb3_mets.train", description=__doc__.split("\n")[0])
-    p.add_argument("--algo", default="ets_mappo", help="algorithm")
-    p.add_argument("--env", default="METS-v1", help="environment ID")
+    p.add_argument("--algo", default="ets_mappo", help=algo_help("algorithm", False))
+    p.add_argument("--env", default="METS-v1", help=env_help())
     p.add_argument("-tb", "--tensorboard-log", default="", help="Tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", help="Path to a pretrained agent to continue training")
-    p.add_argument("--truncate-last-trajectory", default=True, type=bool, help="(rl_zoo3's; HER only)")
+    # rl_zoo3's HER-only flag: accepted so that its command lines run, not offered (no sb3_mets learner uses HER)
+    p.add_argument("--truncate-last-trajectory", default=True, type=bool, help=argparse.SUPPRESS)
     p.add_argument(
         "-n", "--n-timesteps", default=-1, type=_budget, help="the training budget in agent-steps (default: the config's)"
     )
@@ -85,9 +89,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-uuid", "--uuid", action="store_true", default=False, help="Ensure that the run has a unique ID")
     p.add_argument("-P", "--progress", action="store_true", default=False, help="Display a progress bar")
     ours = p.add_argument_group("sb3_mets")
-    ours.add_argument("--vec-env", default="native", help="how the VecEnv is built: native or supersuit")
+    ours.add_argument("--vec-env", default="native", help=f"how the VecEnv is built; allowed: {', '.join(VEC_ENV_KINDS)}")
     ours.add_argument("--final-eval", default="0", help="fly the final model for N episodes and print their metrics")
-    ours.add_argument("--optimize-metric", default="episode_reward", help="what an Optuna trial maximizes")
+    ours.add_argument(
+        "--optimize-metric",
+        default="episode_reward",
+        help=f"what an Optuna trial maximizes; allowed: {', '.join(OPTIMIZE_METRICS)}",
+    )
     ours.add_argument("--resume", default=None, metavar="RUN_FOLDER", help="continue an interrupted run")
     return p
 

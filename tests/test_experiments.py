@@ -67,22 +67,57 @@ def test_a_second_run_reuses_the_trainings(protocol):
     assert os.stat(model).st_mtime_ns == before
 
 
-def test_an_unfinished_training_is_redone(protocol, tmp_path):
+def test_a_crashed_training_is_redone(protocol, tmp_path):
     import shutil
 
     out, _ = protocol
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
-    os.remove(copy / "runs" / "seed_1" / "iql" / "METS-v1_1" / "done.json")  # as if it had been interrupted
+    run = copy / "runs" / "seed_1" / "iql" / "METS-v1_1"
+    os.remove(run / "done.json")  # as if it had crashed before saving a model
+    os.remove(run / "METS-v1.zip")
     proc = _paper(copy)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "trained: iql seed 1" in proc.stdout and "reused: mappo seed 1" in proc.stdout
     assert not (copy / "runs" / "seed_1" / "iql" / "METS-v1_2").exists()
+    assert "Resuming" not in (copy / "runs" / "seed_1" / "iql.log").read_text()
     with open(copy / "eval" / "iql_seed1_default.json") as f:  # the new model was evaluated, not the cached one
-        assert (
-            json.load(f)["model_sha256"]
-            == hashlib.sha256((copy / "runs/seed_1/iql/METS-v1_1/METS-v1.zip").read_bytes()).hexdigest()
-        )
+        assert json.load(f)["model_sha256"] == hashlib.sha256((run / "METS-v1.zip").read_bytes()).hexdigest()
+    assert (copy / "tables" / "training_time.md").is_file()
+
+
+def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
+    """SIGTERM to the protocol: the training under way saves its model, the command exits 130; run again, the
+    training is resumed from its timestep count (not restarted) and finished."""
+    import signal
+    import time
+    import zipfile
+
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "sb3_mets.experiments", "paper", "--budget", "60000", "--seeds", "1", "--algos", "mappo"]
+    cmd += ["--planners", "--episodes", "1", "--eval-freq", "60000", "--eval-episodes", "1", "--latency-calls", "2"]
+    cmd += ["-params", "n_envs:2", "n_steps:50", "--out", str(out)]
+    run = out / "runs" / "seed_1" / "mappo" / "METS-v1_1"
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not (run / "progress.csv").is_file() and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err[-2000:]
+    assert "run it again to go on" in err and not (run / "done.json").exists()
+    with zipfile.ZipFile(run / "METS-v1.zip") as z:
+        saved = json.loads(z.read("data"))["num_timesteps"]
+    assert 0 < saved < 60000
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr[-2000:]
+    assert "Resuming" in (out / "runs" / "seed_1" / "mappo.log").read_text()
+    with zipfile.ZipFile(run / "METS-v1.zip") as z:
+        assert json.loads(z.read("data"))["num_timesteps"] >= 60000
+    attempts = json.loads((run / "attempts.json").read_text())
+    assert [a["exit"] for a in attempts] == [130, 0] and [a["resumed"] for a in attempts] == [False, True]
+    done = json.loads((run / "done.json").read_text())
+    assert done["seconds"] == pytest.approx(sum(a["seconds"] for a in attempts))
 
 
 def test_bad_arguments(tmp_path):

@@ -43,6 +43,8 @@ class ChunkSamples(NamedTuple):
     returns: th.Tensor
     episode_starts: th.Tensor
     critic_states: th.Tensor | None  # (N, ...) the recurrent critic's state before each chunk's first step
+    # the actor's, when the buffer keeps an "action_mask" observation (MAPPO's mask_known_obstacles): (T, N, G, 9)
+    action_masks: th.Tensor | None = None
 
 
 class ChunkedDictRolloutBuffer(DictRolloutBuffer):
@@ -150,5 +152,8 @@ class ChunkedDictRolloutBuffer(DictRolloutBuffer):
                 episode_starts=self.to_torch(self.episode_starts[t, first]),
                 critic_states=self.to_torch(self.critic_states[k, group])
                 if chunked and self.critic_states is not None
+                else None,
+                action_masks=self.to_torch(self.observations["action_mask"][t_slot, slot])
+                if "action_mask" in self.observations
                 else None,
             )

@@ -7,7 +7,16 @@ from typing import Any
 
 import yaml
 
-__all__ = ["StoreDict", "parse_env_kwargs", "parse_policy_kwargs", "CLIError", "add_policy_arguments", "policy_from_arguments"]
+__all__ = [
+    "StoreDict",
+    "parse_env_kwargs",
+    "parse_policy_kwargs",
+    "CLIError",
+    "add_policy_arguments",
+    "algo_help",
+    "env_help",
+    "policy_from_arguments",
+]
 
 
 class CLIError(Exception):
@@ -71,17 +80,41 @@ class StoreDict(argparse.Action):
             parser.error(str(err))
 
 
-def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int) -> None:
-    """The flags that pick a model (or planner) and the episodes to fly: ``enjoy``, ``evaluate`` and ``export``."""
-    parser.add_argument("--algo", default="ets_mappo", help="algorithm of the model, or a planner")
-    parser.add_argument("--env", default="METS-v1", help="env id")
+def algo_help(what: str, planners: bool) -> str:
+    """``--algo`` help naming the registered algorithms (``sb3_mets.algos``), and the planners if they are taken."""
+    from sb3_mets.algos import ALGOS, PLANNERS
+
+    text = f"{what}; allowed: {', '.join(ALGOS)}"
+    return text + (f", or a planner: {', '.join(PLANNERS)}" if planners else "")
+
+
+def env_help() -> str:
+    from sb3_mets.envs.registration import ENV_IDS
+
+    return f"env id: {', '.join(ENV_IDS)}"
+
+
+def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int | None, planners: bool = True) -> None:
+    """The flags that pick a model (or, with ``planners``, a planner) and, unless ``episodes`` is None, the episodes
+    to fly (``--episodes``, default ``episodes``, ``--seed``, ``--stochastic``): ``enjoy``, ``evaluate`` and ``export``."""
+    parser.add_argument("--algo", default="ets_mappo", help=algo_help("algorithm of the model", planners))
+    parser.add_argument("--env", default="METS-v1", help=env_help())
     parser.add_argument("-f", "--folder", default="logs", help="log folder of the runs")
     parser.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
-    parser.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
+    which = parser.add_mutually_exclusive_group()
+    which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
+    which.add_argument(
+        "--load-checkpoint",
+        type=int,
+        metavar="N",
+        help="load the checkpoint saved after N agent-steps (rl_model_N_steps.zip, from --save-freq)",
+    )
+    which.add_argument("--load-last-checkpoint", action="store_true", help="load the checkpoint with the most agent-steps")
     parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
-    parser.add_argument("--episodes", type=int, default=episodes, help="episodes to fly")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i: seed + i)")
-    parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
+    if episodes is not None:
+        parser.add_argument("--episodes", type=int, default=episodes, help="episodes to fly")
+        parser.add_argument("--seed", type=int, default=0, help="seed of the first episode (episode i: seed + i)")
+        parser.add_argument("--stochastic", action="store_true", help="sample actions instead of the most likely")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
 
 
@@ -97,10 +130,18 @@ def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namesp
     problem = env_id_problem(args.env)
     if problem is not None:
         parser.error(f"--env {problem}")
-    if args.episodes < 1:
+    if getattr(args, "episodes", 1) < 1:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
     model_path = args.model
     if args.algo not in PLANNERS and model_path is None:
-        model_path = find_model(args.algo, args.folder, args.env, args.exp_id, args.load_best)
-    policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=args.seed)
+        model_path = find_model(
+            args.algo,
+            args.folder,
+            args.env,
+            args.exp_id,
+            args.load_best,
+            checkpoint=getattr(args, "load_checkpoint", None),
+            last_checkpoint=getattr(args, "load_last_checkpoint", False),
+        )
+    policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=getattr(args, "seed", 0))
     return policy, env_kwargs, model_path

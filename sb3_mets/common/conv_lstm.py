@@ -9,6 +9,8 @@ from __future__ import annotations
 import torch as th
 from torch import nn
 
+from sb3_mets.common.speedups import unroll_conv_lstm
+
 __all__ = ["ConvLSTMCell", "ConvLSTM"]
 
 
@@ -69,17 +71,7 @@ class ConvLSTM(nn.Module):
         """Unroll over ``x`` of shape (T, N, C, H, W) from ``state`` (N, layers, 2, hidden, H, W).
 
         ``episode_starts`` (T, N): where 1, the state is zeroed before that step (a new episode).
-        Returns the top layer's h at every step, (T, N, hidden, H, W), and the final state.
+        Returns the top layer's h at every step, (T, N, hidden, H, W), and the final state: the values of each
+        cell's ``forward`` step by step, unrolled by :func:`~sb3_mets.common.speedups.unroll_conv_lstm` at less cost.
         """
-        outputs = []
-        hs = [state[:, k, 0] for k in range(self.n_layers)]
-        cs = [state[:, k, 1] for k in range(self.n_layers)]
-        for t in range(x.shape[0]):
-            keep = (1.0 - episode_starts[t].float()).view(-1, 1, 1, 1)
-            inp = x[t]
-            for k, cell in enumerate(self.cells):
-                hs[k], cs[k] = cell(inp, hs[k] * keep, cs[k] * keep)
-                inp = hs[k]
-            outputs.append(inp)
-        final = th.stack([th.stack([h, c], dim=1) for h, c in zip(hs, cs)], dim=1)
-        return th.stack(outputs), final
+        return unroll_conv_lstm(self.cells, x, state, episode_starts)

@@ -17,6 +17,7 @@ from torch import nn
 from sb3_mets.common.conv_lstm import ConvLSTM
 from sb3_mets.common.mlp import mlp
 from sb3_mets.common.noisy import NoisyLinear
+from sb3_mets.common.speedups import avg_pool_by_matmul, avg_pool_matrix, per_cell_linear
 
 __all__ = ["STEEExtractor", "StateMLPExtractor"]
 
@@ -54,7 +55,8 @@ class STEEExtractor(BaseFeaturesExtractor):
     ``NoisyLinear``, learnable μ and σ, σ0 = 0.5, applied to every cell's channel vector, so the image keeps
     its layout for the next stage) → [average pooling by ``pool``] → two or more ConvLSTM layers → a linear
     layer to ``features_dim``. The pooling is ours, for speed: the ConvLSTM dominates training cost, which
-    falls with the square of ``pool`` (1 keeps the full resolution).
+    falls with the square of ``pool`` (1 keeps the full resolution). The NoisyNet stage, the pooling and the
+    ConvLSTM's unroll run through helpers of :mod:`sb3_mets.common.speedups` (the same values at less cost).
 
     The ConvLSTM state is carried step to step by the learner, zeroed at episode starts, and stored at
     chunk starts so that training runs back-propagation through time on chunks of Y steps (Algorithm 1,
@@ -87,8 +89,10 @@ class STEEExtractor(BaseFeaturesExtractor):
         c, h, w = observation_space.shape
         self.norm = nn.LayerNorm([c, h, w])
         self.noisy = NoisyLinear(c, noisy_channels, sigma0=sigma0)
-        self.pool = nn.AvgPool2d(pool, ceil_mode=True) if pool > 1 else nn.Identity()
         self.height, self.width = -(-h // pool), -(-w // pool)  # the ConvLSTM's image size
+        # nn.AvgPool2d(pool, ceil_mode=True) as two matrices (see avg_pool_by_matmul); not saved: made from the sizes
+        self.register_buffer("pool_rows", avg_pool_matrix(h, pool) if pool > 1 else None, persistent=False)
+        self.register_buffer("pool_cols", avg_pool_matrix(w, pool) if pool > 1 else None, persistent=False)
         self.conv_lstm = ConvLSTM(noisy_channels, hidden_channels, kernel_size)
         self.head = nn.Sequential(
             nn.Flatten(), nn.Linear(self.conv_lstm.hidden * self.height * self.width, features_dim), nn.ReLU()
@@ -109,8 +113,10 @@ class STEEExtractor(BaseFeaturesExtractor):
             observations, episode_starts = observations.unsqueeze(0), episode_starts.unsqueeze(0)
         T, N = observations.shape[:2]
         x = self.norm(observations.flatten(0, 1))
-        x = self.noisy(x.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)  # NoisyLinear over each cell's channels
-        x = self.pool(th.relu(x)).reshape(T, N, -1, self.height, self.width)
+        x = th.relu(per_cell_linear(x, *self.noisy.weight_bias()))  # NoisyLinear over each cell's channels
+        if self.pool_rows is not None:
+            x = avg_pool_by_matmul(x, self.pool_rows, self.pool_cols)
+        x = x.reshape(T, N, -1, self.height, self.width)
         out, state = self.conv_lstm(x, state, episode_starts)
         features = self.head(out.flatten(0, 1)).reshape(T, N, -1)
         return (features[0] if single else features), state

@@ -10,6 +10,10 @@ second full copy of every observation for ``next_obs`` (its ``optimize_memory_us
 the terminal observation of a time-limit end, which every METS episode has). This one shares them too, and
 keeps the terminal observations (one per episode) apart. One joint transition of the default scenario
 costs about 4 × (3 × 490 + 7 × 400) bytes ≈ 17 kB with the state, 6 kB without.
+
+Pickled (``save_replay_buffer``), a buffer that is not yet full holds only its filled rows: the arrays are
+allocated at full size again when it is loaded, so a replay saved after a short run is as small as what it
+holds and resumes as if it had never left memory.
 """
 
 from __future__ import annotations
@@ -83,6 +87,28 @@ class JointReplayBuffer(BaseBuffer):
         self.dones = np.zeros((T, B), dtype=np.float32)  # raw VecEnv dones (time-limit ends too)
         self.timeouts = np.zeros((T, B), dtype=np.float32)
         self._terminal: dict[tuple[int, int], tuple[np.ndarray, np.ndarray | None]] = {}
+
+    _ROW_ARRAYS = ("obs", "states", "actions", "rewards", "dones", "timeouts")
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The pickled state: of a buffer not yet full, the filled rows only (row ``pos`` holds the last next obs)."""
+        state = self.__dict__.copy()
+        if not self.full:
+            rows = min(self.pos + 1, self.buffer_size)
+            for name in self._ROW_ARRAYS:
+                if state[name] is not None:
+                    state[name] = state[name][:rows].copy()
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickle, allocating the unfilled rows again (zeros, as a new buffer has them)."""
+        self.__dict__.update(state)
+        for name in self._ROW_ARRAYS:
+            array = getattr(self, name)
+            if array is not None and array.shape[0] < self.buffer_size:
+                whole = np.zeros((self.buffer_size, *array.shape[1:]), dtype=array.dtype)
+                whole[: array.shape[0]] = array
+                setattr(self, name, whole)
 
     def _split(self, obs: Any) -> tuple[np.ndarray, np.ndarray | None]:
         """Per-slot observations -> ((B, U, obs_size), (B, C, H, W) or None): slot groups of U, state of slot 0."""

@@ -52,12 +52,16 @@ class NoisyLinear(nn.Module):
         self.eps_in.copy_(_scaled(th.randn(self.in_features, generator=generator, device=self.eps_in.device)))
         self.eps_out.copy_(_scaled(th.randn(self.out_features, generator=generator, device=self.eps_out.device)))
 
-    def forward(self, x: th.Tensor) -> th.Tensor:
+    def weight_bias(self) -> tuple[th.Tensor, th.Tensor]:
+        """The weights and biases this layer applies: μ + σ ⊙ ε in training mode, the means μ in eval mode."""
         if not self.training:
-            return nn.functional.linear(x, self.weight_mu, self.bias_mu)
+            return self.weight_mu, self.bias_mu
         weight = self.weight_mu + self.weight_sigma * th.outer(self.eps_out, self.eps_in)
         bias = self.bias_mu + self.bias_sigma * self.eps_out
-        return nn.functional.linear(x, weight, bias)
+        return weight, bias
+
+    def forward(self, x: th.Tensor) -> th.Tensor:
+        return nn.functional.linear(x, *self.weight_bias())
 
     def extra_repr(self) -> str:
         return f"in_features={self.in_features}, out_features={self.out_features}, sigma0={self.sigma0}"

@@ -10,11 +10,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["export_actor", "sample_observations"]
+__all__ = ["export_actor", "sample_observations", "actor_of"]
 
 
 def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) -> tuple[str, str]:
-    """Write ``out`` (ONNX) and its layout JSON beside it (both atomically); returns their paths."""
+    """Write ``out`` (ONNX) and its layout JSON beside it (both atomically); returns their paths.
+
+    The layout's ``env_id`` and ``env_config`` describe the env the actor reads: the model's scenario with the
+    flat observation (``obs_type="flat"``), what :meth:`sb3_mets.deploy.OnnxActor.make_env` builds."""
     import torch as th
 
     from sb3_mets.common.io import atomic_open, write_json
@@ -22,12 +25,14 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
     from sb3_mets.envs import METSConfig
     from sb3_mets.envs.core import ACTION_DELTAS, ACTION_NAMES
     from sb3_mets.envs.layout import ObservationLayout
+    from sb3_mets.envs.registration import ENV_ID
     from sb3_mets.version import __version__
 
     policy = model.policy
-    module = policy.actor_module().eval()
-    config = METSConfig.from_kwargs(**env_kwargs)
-    dummy = th.zeros(1, policy.obs_size, dtype=th.float32)
+    module, obs_size, output_kind = actor_of(policy, algo)
+    module.eval()
+    config = METSConfig.from_kwargs(**{**env_kwargs, "obs_type": "flat"})  # the actor reads the flat observation
+    dummy = th.zeros(1, obs_size, dtype=th.float32)
     buf = io.BytesIO()
     with warnings.catch_warnings():  # the TorchScript exporter: no onnxscript needed (torch's newer exporter needs it)
         warnings.simplefilter("ignore", category=DeprecationWarning)
@@ -47,19 +52,47 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
         "format": LAYOUT_FORMAT,
         "algo": algo,
         "sb3_mets_version": __version__,
-        "input": {"name": "obs", "shape": [None, policy.obs_size], "dtype": "float32"},
-        "output": {"name": "scores", "kind": policy.actor_output, "n_actions": 9},
+        "input": {"name": "obs", "shape": [None, obs_size], "dtype": "float32"},
+        "output": {"name": "scores", "kind": output_kind, "n_actions": 9},
         "decision": "argmax of scores",
+        # trained with the env's action masks (MaskablePPO, mask_known_obstacles): its decisions were taken over
+        # the moves that do not end within d_safe of a known obstacle; the scores here are unmasked
+        "trained_with_action_masks": bool(getattr(model, "mask_known_obstacles", False) or algo == "ippo_masked"),
         "actions": [
             {"index": i, "name": n, "dx": int(d[0]), "dy": int(d[1])}
             for i, (n, d) in enumerate(zip(ACTION_NAMES, ACTION_DELTAS))
         ],
         "observation_layout": ObservationLayout.of(config).as_dict(),
+        "env_id": ENV_ID,
         "env_config": config.to_dict(),
     }
     json_path = os.path.splitext(out)[0] + ".json"
     write_json(json_path, layout)
     return out, json_path
+
+
+def actor_of(policy: Any, algo: str):
+    """(module, obs_size, output kind) of a policy's decentralized actor, flat observation (n, obs_size) -> scores
+    (n, 9): an sb3_mets policy's ``actor_module()``, or the features extractor, policy MLP and action head of
+    SB3's ``ActorCriticPolicy`` (PPO) and sb3-contrib's ``MaskableActorCriticPolicy`` (MaskablePPO). A recurrent
+    actor (RecurrentPPO's LSTM) is refused: its decision depends on a state that this single-input graph does not
+    carry."""
+    from torch import nn
+
+    if hasattr(policy, "actor_module"):
+        return policy.actor_module(), policy.obs_size, policy.actor_output
+    if getattr(policy, "lstm_actor", None) is not None:
+        raise ValueError(
+            f"--algo {algo}: the actor is recurrent (an LSTM whose state carries from step to step), which this "
+            "exporter (flat observation in, scores out, no state) cannot represent; allowed: a feed-forward actor "
+            "(ippo, ippo_masked, the MAPPO family, iql, qmix, maddpg, matd3)."
+        )
+    feed_forward = all(hasattr(policy, name) for name in ("mlp_extractor", "action_net", "pi_features_extractor"))
+    if feed_forward and len(policy.observation_space.shape) == 1:  # ActorCriticPolicy, MaskableActorCriticPolicy
+        extractor = policy.pi_features_extractor if not policy.share_features_extractor else policy.features_extractor
+        module = nn.Sequential(extractor, policy.mlp_extractor.policy_net, policy.action_net)
+        return module, policy.observation_space.shape[0], "logits"
+    raise ValueError(f"--algo {algo}: no exportable actor in {type(policy).__name__}; allowed: a flat-observation actor.")
 
 
 def sample_observations(env_kwargs: dict[str, Any], n: int, seed: int = 0) -> np.ndarray:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 from typing import Any
 
 import yaml
@@ -10,7 +11,10 @@ from rl_zoo3.utils import get_latest_run_id
 
 from sb3_mets.common.cli import CLIError
 
-__all__ = ["find_model", "read_run_config", "read_run_yaml"]
+__all__ = ["find_model", "checkpoint_steps", "read_run_config", "read_run_yaml"]
+
+#: the checkpoints of ``--save-freq`` (SB3's CheckpointCallback with the Zoo's prefix); N counts agent-steps
+_CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
 
 
 class _ConfigLoader(yaml.SafeLoader):
@@ -25,18 +29,52 @@ def _ordered_dict(loader: yaml.SafeLoader, node: yaml.Node) -> dict:
 _ConfigLoader.add_constructor("tag:yaml.org,2002:python/object/apply:collections.OrderedDict", _ordered_dict)
 
 
-def find_model(algo: str, folder: str, env_id: str = "METS-v1", exp_id: int = 0, best: bool = False) -> str:
-    """The model of run ``exp_id`` (0: the latest) of ``algo`` under ``folder``: final or best."""
+def find_model(
+    algo: str,
+    folder: str,
+    env_id: str = "METS-v1",
+    exp_id: int = 0,
+    best: bool = False,
+    checkpoint: int | None = None,
+    last_checkpoint: bool = False,
+) -> str:
+    """The model of run ``exp_id`` (0: the latest) of ``algo`` under ``folder``: final, best, or a checkpoint.
+
+    :param checkpoint: the checkpoint ``--save-freq`` wrote after this many agent-steps (``rl_model_<N>_steps.zip``)
+    :param last_checkpoint: the checkpoint with the most agent-steps
+    """
     log_path = os.path.join(folder, algo)
     if exp_id == 0:
         exp_id = get_latest_run_id(log_path, env_id) if os.path.isdir(log_path) else 0
         if exp_id == 0:
             raise CLIError(f"No run of {algo} on {env_id} under {log_path}; train one, or give --model PATH.zip.")
     run = os.path.join(log_path, f"{env_id}_{exp_id}")
+    if checkpoint is not None or last_checkpoint:
+        steps = checkpoint_steps(run)
+        listed = ", ".join(map(str, steps)) or "none (train with --save-freq N to write them)"
+        if last_checkpoint:
+            if not steps:
+                raise CLIError(f"--load-last-checkpoint: {run} has no checkpoint rl_model_<N>_steps.zip; available: {listed}.")
+            checkpoint = steps[-1]
+        elif checkpoint not in steps:
+            raise CLIError(
+                f"--load-checkpoint {checkpoint}: {run} has no rl_model_{checkpoint}_steps.zip; available: {listed}."
+            )
+        return os.path.join(run, f"rl_model_{checkpoint}_steps.zip")
     path = os.path.join(run, "best_model.zip" if best else f"{env_id}.zip")
     if not os.path.isfile(path):
         raise CLIError(f"No model file {path}; allowed: a run folder with {env_id}.zip (or best_model.zip with --load-best).")
     return path
+
+
+def checkpoint_steps(run: str) -> list[int]:
+    """The agent-step counts of the checkpoints in a run folder (SB3's ``rl_model_<N>_steps.zip``), ascending."""
+    found = []
+    for name in os.listdir(run) if os.path.isdir(run) else ():
+        match = _CHECKPOINT.fullmatch(name)
+        if match:
+            found.append(int(match.group(1)))
+    return sorted(found)
 
 
 def read_run_yaml(path: str) -> dict[str, Any]:

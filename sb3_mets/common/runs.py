@@ -27,6 +27,7 @@ from sb3_mets.envs.core import METRIC_KEYS
 
 __all__ = [
     "load_policy",
+    "wants_action_masks",
     "evaluate_team",
     "fly",
     "record_flight",
@@ -65,15 +66,18 @@ def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], s
         raise CLIError(f"No model file {model_path!r}; give --model PATH.zip or -f LOG_FOLDER.")
     run_kwargs = dict(read_run_config(model_path).get("env_kwargs") or {})
     METSConfig.from_kwargs(**{**run_kwargs, **env_kwargs})  # a clear error for a bad value before loading anything
+    _check_model_record(model_path, algo)
     try:
         model = ALGOS[algo].load(model_path, device="cpu")
-    except (ValueError, KeyError, RuntimeError, EOFError, OSError) as err:
+    except (ValueError, KeyError, RuntimeError, EOFError, OSError, TypeError) as err:
         import zipfile
 
         from sb3_mets.envs.registration import EnvVersionError
 
         if isinstance(err, EnvVersionError):  # a model of a retired env version: the message names it
             raise CLIError(str(err)) from err
+        if isinstance(err, TypeError):  # e.g. another learner's policy keywords, in a zip that names no algorithm
+            raise CLIError(f"{model_path} is not a readable {algo} model (was it made by another algorithm?): {err}") from err
         if isinstance(err, (zipfile.BadZipFile, EOFError, KeyError, OSError)) or "zip" in str(err).lower():
             raise CLIError(f"{model_path} is not a readable {algo} model: {err}") from err
         raise
@@ -87,7 +91,37 @@ def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], s
     return model, kwargs
 
 
+def _check_model_record(model_path: str, algo: str) -> None:
+    """Refuse, before unpickling anything, a model made by another sb3_mets algorithm (the message names both) or
+    one that records no METS scenario (not saved by sb3_mets: its env version and scenario are unknown)."""
+    from sb3_mets.common.mets_model import ALGO_RECORD, _saved_data, wrong_model_problem
+
+    data = _saved_data(model_path)
+    problem = wrong_model_problem(data, algo)
+    if problem is not None:
+        raise CLIError(f"{model_path}: {problem[:-1]} (--algo {data[ALGO_RECORD]}).")
+    if data and not data.get("env_config"):
+        raise CLIError(
+            f"{model_path} records no METS env id or scenario, so its env version is unknown; allowed: a model saved by "
+            "sb3_mets.train, or one given its records by sb3_mets.common.mets_model.record_origin(model, algo) before saving."
+        )
+
+
 # ---------------------------------------------------------------------- episodes
+def wants_action_masks(policy: Any) -> bool:
+    """Whether ``policy.predict`` takes the env's action masks (``action_masks=``): sb3-contrib's MaskablePPO, or a
+    MAPPO variant with ``mask_known_obstacles``."""
+    import inspect
+
+    flag = getattr(policy, "mask_known_obstacles", None)
+    if flag is not None:
+        return bool(flag)
+    try:
+        return "action_masks" in inspect.signature(policy.predict).parameters
+    except (TypeError, ValueError):
+        return False
+
+
 def evaluate_team(
     model: Any,
     venv: Any,
@@ -118,8 +152,10 @@ def evaluate_team(
     obs = venv.reset()
     state, starts = None, np.ones(venv.num_envs, dtype=bool)
     ended: dict[int, dict[str, float]] = {}  # order of ending -> metrics, or copy -> metrics (one_per_copy)
+    masked = wants_action_masks(model)
     while len(ended) < n_episodes:
-        actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=deterministic)
+        masks = {"action_masks": np.stack(venv.env_method("action_masks"))} if masked else {}
+        actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=deterministic, **masks)
         obs, _, dones, infos = venv.step(actions)
         starts = dones
         for c in np.flatnonzero(np.asarray(dones)[::n_agents]):
@@ -180,8 +216,13 @@ def record_flight(
     wanted = None if steps is None else {s for s in steps if s <= env.config.max_steps}
     frames, t = [env.render()], 0
     kept = {0: frames[0]} if wanted is None or 0 in wanted else {}
+    masked, state, starts = wants_action_masks(policy), None, np.ones(len(agents), dtype=bool)
     while env.agents and (wanted is None or gif or picture or t < max(wanted, default=0)):
-        actions, _ = policy.predict(_batch(obs, agents), deterministic=deterministic)
+        masks = {"action_masks": env.action_masks()} if masked else {}
+        actions, state = policy.predict(
+            _batch(obs, agents), state=state, episode_start=starts, deterministic=deterministic, **masks
+        )
+        starts = np.zeros(len(agents), dtype=bool)
         obs, _, _, _, _ = env.step(dict(zip(agents, np.asarray(actions).reshape(-1).tolist())))
         t += 1
         frames.append(env.render())

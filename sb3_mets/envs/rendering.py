@@ -7,9 +7,25 @@ import numpy as np
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import ESCAPING, METSCore
 
-__all__ = ["METSRenderer"]
+__all__ = ["METSRenderer", "uav_marker_positions"]
 
+_TEXT = 9  # points: the size of every label, legible when a picture is shown at half its size (Fig. 10's 2 × 2)
+_SIDE = 3.2  # inches right of the map: the belief key and the legend
 _UAV_COLOURS = ("black", "magenta", "blue", "lime", "cyan", "saddlebrown", "purple", "olive")  # no orange: targets
+
+
+def uav_marker_positions(cells: np.ndarray, radius: float = 0.28) -> np.ndarray:
+    """Where to draw each UAV's marker: its cell's centre, or, for UAVs that share a cell (SPEC §2 allows it),
+    spread on a circle of ``radius`` cells around the centre, in agent order, so that each one shows."""
+    cells = np.asarray(cells, dtype=float)
+    out = cells.copy()
+    _, which, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    which = np.asarray(which).reshape(-1)
+    for group in np.flatnonzero(counts > 1):
+        members = np.flatnonzero(which == group)
+        angles = np.pi / 2 + 2 * np.pi * np.arange(len(members)) / len(members)
+        out[members] += radius * np.stack([np.cos(angles), np.sin(angles)], axis=1)
+    return out
 
 
 class METSRenderer:
@@ -28,7 +44,7 @@ class METSRenderer:
         self.human = human
         nx, ny = config.grid_size
         scale = 6.0 / max(nx, ny)
-        self.fig = Figure(figsize=(max(nx * scale, 3.0) + 2.2, max(ny * scale, 3.0) + 1.0), dpi=dpi)
+        self.fig = Figure(figsize=(max(nx * scale, 3.0) + _SIDE, max(ny * scale, 3.0) + 1.0), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.fig)
         self._window = None
 
@@ -38,14 +54,25 @@ class METSRenderer:
         nx, ny = cfg.grid_size
         fig = self.fig
         fig.clear()
-        ax = fig.add_axes((0.06, 0.06, 0.68, 0.8))
+        from matplotlib.ticker import MaxNLocator
+
+        w, h = fig.get_size_inches()
+        left, bottom, width, height = 0.5 / w, 0.5 / h, (w - _SIDE) / w, 0.8  # the map; its key and legend on the right
+        ax = fig.add_axes((left, bottom, width, height))
         belief = core.grid(core.tepm.belief)[i]
         # belief shading: white = prior (unknown), blue = no target, red = target likely; y ("up") upward
-        ax.imshow(
+        shading = ax.imshow(
             belief.T, origin="lower", cmap="RdBu_r", vmin=0.0, vmax=1.0, alpha=0.55, extent=(-0.5, nx - 0.5, -0.5, ny - 0.5)
         )
+        key = fig.add_axes((left + width + 0.12 / w, bottom, 0.15 / w, height))
+        fig.colorbar(shading, cax=key, ticks=[0.0, 0.25, 0.5, 0.75, 1.0])
+        key.set_ylabel("belief b: probability of a target (0.5: unknown)", fontsize=_TEXT)
+        key.tick_params(labelsize=_TEXT)
         ax.set_xlim(-0.5, nx - 0.5)
         ax.set_ylim(-0.5, ny - 0.5)
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # cells are integers: no 2.5 on a grid
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+        ax.tick_params(labelsize=_TEXT)
         ax.set_xticks(np.arange(-0.5, nx, 1), minor=True)
         ax.set_yticks(np.arange(-0.5, ny, 1), minor=True)
         ax.grid(which="minor", color="0.85", linewidth=0.4)
@@ -86,27 +113,25 @@ class METSRenderer:
             for u in range(upaths.shape[1]):
                 colour = _UAV_COLOURS[u % len(_UAV_COLOURS)]
                 ax.plot(upaths[:, u, 0], upaths[:, u, 1], color=colour, linewidth=1.6, alpha=0.8)
-        uxy = core.uav_xy[i]
+        uxy = uav_marker_positions(core.uav_xy[i])
         for u in range(uxy.shape[0]):
             colour = _UAV_COLOURS[u % len(_UAV_COLOURS)]
-            ax.scatter(
-                uxy[u, 0],
-                uxy[u, 1],
-                marker="^",
-                s=110,
-                c=colour,
-                edgecolors="white",
-                linewidths=0.6,
-                label="UAV" if u == 0 else None,
-            )
+            ax.scatter(uxy[u, 0], uxy[u, 1], marker="^", s=110, c=colour, edgecolors="white", linewidths=0.6, label=f"uav_{u}")
         m = core.metrics(i)
         fig.suptitle(
             f"step {m['length']}/{cfg.max_steps}   reward {m['episode_reward']:.1f}   coverage {m['coverage_rate']:.2f}\n"
             f"first searches {m['first_searches']}   searches again {m['searches_again']}   "
             f"collisions {m['collisions']}   false alarms {m['false_alarms']}",
-            fontsize=9,
+            fontsize=_TEXT + 1,
         )
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7, frameon=False, markerscale=0.7)
+        ax.legend(
+            loc="upper left",
+            bbox_to_anchor=(left + width + 0.95 / w, bottom + height),
+            bbox_transform=fig.transFigure,
+            fontsize=_TEXT,
+            frameon=False,
+            markerscale=0.7,
+        )
         self.canvas.draw()
         image = np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
         if self.human:

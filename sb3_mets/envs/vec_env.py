@@ -100,7 +100,9 @@ class METSVecMonitor(VecMonitor):
     """SB3's VecMonitor with the METS episode metrics (SPEC §4) in every ``info["episode"]``.
 
     Each UAV slot gets the ``episode`` info (``r`` is the shared team return), so SB3's logger and tools work
-    unchanged; the monitor CSV gets one row per env copy's episode, not one per UAV.
+    unchanged; the monitor CSV gets one row per env copy's episode, not one per UAV. Its ``l`` counts the
+    episode's agent-steps (the team's length × UAVs, ``length`` is the team's), so that the cumulative sum of
+    ``l`` is the timestep count, in the unit of ``-n`` and of ``evaluations.npz``, as the RL Zoo's plots read it.
     """
 
     def __init__(self, venv, n_agents: int, filename: str | None = None, append: bool = False) -> None:
@@ -125,7 +127,7 @@ class METSVecMonitor(VecMonitor):
         obs, rewards, dones, infos = super().step_wait()
         if self._writer is not None:
             for i in np.flatnonzero(dones[:: self.n_agents]) * self.n_agents:
-                self._writer.write_row(infos[i]["episode"])
+                self._writer.write_row({**infos[i]["episode"], "l": infos[i]["episode"]["l"] * self.n_agents})
         return obs, rewards, dones, infos
 
     def close(self) -> None:
@@ -143,6 +145,7 @@ def make_vec_env(
     vec_env: str = "native",
     render_mode: str | None = None,
     monitor_append: bool = False,
+    algo: str | None = None,
     **kwargs: Any,
 ):
     """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v1 envs: ``n_copies * n_uavs`` slots, the UAVs of a
@@ -156,12 +159,19 @@ def make_vec_env(
     :param vec_env: ``"native"`` (:class:`METSVecEnv`, one batched core) or ``"supersuit"``
     :param render_mode: None or ``"rgb_array"``
     :param monitor_append: append to an existing ``monitor.csv`` (a resumed run) instead of replacing it
+    :param algo: an sb3_mets algorithm's name (``sb3_mets.algos.ALGOS``): the env values it needs
+        (``ALGO_ENV_KWARGS``: the Dict observation for the learners that read the global state, GCLA for the
+        GCLA rows) are set, e.g. ``make_vec_env(8, algo="ets_mappo")``; a value given that contradicts them
+        raises ValueError
     """
     if not isinstance(n_copies, (int, np.integer)) or n_copies < 1:
         raise ValueError(f"n_copies={n_copies!r} is invalid; allowed: an integer >= 1.")
     if vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"vec_env={vec_env!r} is invalid; allowed: {', '.join(repr(k) for k in VEC_ENV_KINDS)}.")
+    given = config.to_dict() if config is not None else kwargs
     config = config if config is not None else METSConfig.from_kwargs(**kwargs)
+    if algo is not None:
+        config = _config_for_algo(algo, config, given)
     if vec_env == "native":
         from sb3_mets.envs.native_vec_env import METSVecEnv
 
@@ -181,3 +191,19 @@ def make_vec_env(
         venv.seed(seed)
     venv.mets_config = config
     return venv
+
+
+def _config_for_algo(algo: str, config: METSConfig, given: dict[str, Any]) -> METSConfig:
+    """``config`` with the env values algorithm ``algo`` needs; ValueError for an unknown name, or for a value in
+    ``given`` (the caller's keywords, or the values of the caller's ``config``) that contradicts them."""
+    from sb3_mets.algos import ALGO_ENV_KWARGS
+
+    if algo not in ALGO_ENV_KWARGS:
+        raise ValueError(f"algo={algo!r} is unknown; allowed: {', '.join(sorted(ALGO_ENV_KWARGS))}.")
+    needs = {k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}
+    for key, value in needs.items():
+        if key in given and given[key] != value:
+            raise ValueError(
+                f"algo={algo!r} runs with {key}={value!r}, but {key}={given[key]!r} was given; allowed: {value!r}."
+            )
+    return config.replace(**needs)

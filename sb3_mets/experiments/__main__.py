@@ -20,17 +20,20 @@ import argparse
 import sys
 
 
-def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.cli import CLIError
-    from sb3_mets.experiments.paper import DEFAULT_ALGOS, PLANNER_ORDER, run_paper
+def build_parser() -> argparse.ArgumentParser:
+    from sb3_mets.common.cli import algo_help
+    from sb3_mets.experiments.paper import DEFAULT_ALGOS, PLANNER_ORDER
+    from sb3_mets.heuristics import PLANNERS
 
     parser = argparse.ArgumentParser(prog="python -m sb3_mets.experiments", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("paper", help="the paper's protocol (SPEC §6)")
     p.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training (default: the paper's)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds (the first: the test models)")
-    p.add_argument("--algos", nargs="+", default=DEFAULT_ALGOS, help="algorithms to train")
-    p.add_argument("--planners", nargs="*", default=PLANNER_ORDER, help="planners as extra rows")
+    p.add_argument("--algos", nargs="+", default=DEFAULT_ALGOS, help=algo_help("algorithms to train", False))
+    p.add_argument(
+        "--planners", nargs="*", default=PLANNER_ORDER, help=f"planners as extra rows; allowed: {', '.join(PLANNERS)}"
+    )
     p.add_argument("--out", default="experiments/paper", help="output folder")
     p.add_argument("--episodes", type=int, default=20, help="test episodes per model and scenario")
     p.add_argument("--eval-seed", type=int, default=1000, help="seed of the first test episode")
@@ -43,6 +46,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ray-gpus", type=float, default=0.0, help="GPUs per Ray task")
     p.add_argument("--retries", type=int, default=2, help="retries of a failed Ray task")
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sb3_mets.common.cli import CLIError
+    from sb3_mets.experiments.jobs import Interrupted
+    from sb3_mets.experiments.paper import run_paper
+
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         result = run_paper(
@@ -66,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
     except CLIError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
+    except Interrupted as err:
+        print(f"{err}.", file=sys.stderr)
+        return 130
     except ImportError as err:
         print(
             f"error: {err.name} is missing; --ray-address needs the ray extra: pip install 'sb3_mets[ray]'.", file=sys.stderr

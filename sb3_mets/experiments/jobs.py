@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
@@ -14,17 +17,30 @@ from typing import Any
 
 from sb3_mets.common.io import write_json
 
-__all__ = ["TrainJob", "EvalJob", "run_local", "run_ray", "run_jobs"]
+__all__ = ["TrainJob", "EvalJob", "Interrupted", "run_local", "run_ray", "run_jobs"]
 
 ENV_ID = "METS-v1"
+
+
+class Interrupted(RuntimeError):
+    """The protocol was stopped (Ctrl-C, SIGTERM): the trainings under way saved their models, none was started."""
+
+
+#: set when the protocol is stopped: no training starts after it
+_STOP = threading.Event()
+#: the trainings under way (each in its own session, so that a signal reaches them once, from :func:`run_local`)
+_RUNNING: set[subprocess.Popen] = set()
+_RUNNING_LOCK = threading.Lock()
 
 
 @dataclass(frozen=True)
 class TrainJob:
     """``python -m sb3_mets.train`` for one algorithm and seed, into ``out/runs/seed_S/ALGO/METS-v1_1``.
 
-    A finished training leaves ``done.json`` in its run folder and is reused; an unfinished one (no
-    ``done.json``: interrupted, crashed) is removed and trained again from the start.
+    A finished training leaves ``done.json`` in its run folder and is reused. An interrupted one (Ctrl-C or
+    SIGTERM: ``sb3_mets.train`` saves its model and exits 130) is resumed with ``--resume``, from its timestep
+    count, by the next run of the protocol; one that crashed without a model is trained again from the start.
+    Each attempt's wall time is kept in ``attempts.json``; ``done.json`` gives their sum.
     """
 
     algo: str
@@ -52,8 +68,35 @@ class TrainJob:
     def log_path(self) -> str:
         return os.path.join(self.folder, f"{self.algo}.log")
 
+    @property
+    def zoo_run_dir(self) -> str:
+        """``out/runs/ALGO/METS-v1_S``: a link to :attr:`run_dir`, so that ``out/runs`` is also an RL Zoo log folder
+        (``logs/ALGO/ENV_N``, one run per seed) that ``rl_zoo3.plots`` read as they read ``logs/``."""
+        return os.path.join(self.out, "runs", self.algo, f"{ENV_ID}_{self.seed}")
+
+    def link_zoo_run(self) -> None:
+        """Make :attr:`zoo_run_dir` point at :attr:`run_dir` (a relative link; nothing where links cannot be made)."""
+        link = self.zoo_run_dir
+        os.makedirs(os.path.dirname(link), exist_ok=True)
+        target = os.path.relpath(self.run_dir, os.path.dirname(link))
+        if os.path.islink(link):
+            if os.readlink(link) == target:
+                return
+            os.unlink(link)
+        elif os.path.isdir(link):  # a copy of the tree made without links: its run may be stale
+            shutil.rmtree(link)
+        with contextlib.suppress(OSError):
+            os.symlink(target, link, target_is_directory=True)
+
     def is_done(self) -> bool:
         return os.path.isfile(os.path.join(self.run_dir, "done.json")) and os.path.isfile(self.model_path)
+
+    def is_resumable(self) -> bool:
+        """An unfinished training that saved its model and its run's flags (what ``--resume`` continues)."""
+        return os.path.isfile(self.model_path) and os.path.isfile(os.path.join(self.run_dir, ENV_ID, "args.yml"))
+
+    def resume_command(self) -> list[str]:
+        return [sys.executable, "-m", "sb3_mets.train", "--resume", self.run_dir]
 
     def command(self) -> list[str]:
         cmd = [sys.executable, "-m", "sb3_mets.train", "--algo", self.algo, "--env", ENV_ID, "-n", str(self.budget)]
@@ -64,23 +107,78 @@ class TrainJob:
         return cmd
 
     def run(self) -> dict[str, Any]:
-        """Train (unless done); returns {"job", "reused", "seconds"}; raises RuntimeError naming the log on failure."""
+        """Train (unless done), or resume an interrupted training; returns {"job", "reused", "seconds"} (seconds:
+        this attempt's). Raises :class:`Interrupted` when the protocol was stopped, RuntimeError naming the log
+        when the training failed."""
         if self.is_done():
+            self.link_zoo_run()
             return {"job": self.name, "reused": True, "seconds": 0.0}
-        shutil.rmtree(os.path.join(self.folder, self.algo), ignore_errors=True)  # an unfinished attempt
+        if _STOP.is_set():
+            raise Interrupted(f"{self.name}: not started, the protocol was stopped")
+        resume = self.is_resumable()
+        if not resume:
+            shutil.rmtree(os.path.join(self.folder, self.algo), ignore_errors=True)  # a crashed attempt
         os.makedirs(self.folder, exist_ok=True)
         t0 = time.time()
-        with open(self.log_path, "w") as log:
-            proc = subprocess.run(self.command(), stdout=log, stderr=subprocess.STDOUT, env=_child_env(self.threads))
-        if proc.returncode != 0 or not os.path.isfile(self.model_path):
-            raise RuntimeError(f"training {self.name} failed (exit {proc.returncode}); see {self.log_path}")
+        with open(self.log_path, "a" if resume else "w") as log:
+            code = _run_training(self.resume_command() if resume else self.command(), log, _child_env(self.threads))
         seconds = time.time() - t0
-        write_json(os.path.join(self.run_dir, "done.json"), {"command": self.command()[1:], "seconds": seconds})
+        attempts = self._record_attempt(seconds, code, resume)
+        if code == 130:  # stopped (Ctrl-C, SIGTERM): what it saved is resumed by the next run
+            saved = "its model saved" if os.path.isfile(self.model_path) else "nothing saved yet"
+            raise Interrupted(f"{self.name}: interrupted after {seconds:.0f} s, {saved}; run again to go on")
+        if code != 0 or not os.path.isfile(self.model_path):
+            raise RuntimeError(f"training {self.name} failed (exit {code}); see {self.log_path}")
+        total = sum(a["seconds"] for a in attempts)
+        write_json(os.path.join(self.run_dir, "done.json"), {"command": self.command()[1:], "seconds": total})
+        self.link_zoo_run()
         return {"job": self.name, "reused": False, "seconds": seconds}
+
+    def _record_attempt(self, seconds: float, code: int, resumed: bool) -> list[dict[str, Any]]:
+        """Append this attempt to ``attempts.json`` in the run folder (when the training made one); returns them all."""
+        import json
+
+        path = os.path.join(self.run_dir, "attempts.json")
+        attempts: list[dict[str, Any]] = []
+        if resumed and os.path.isfile(path):
+            with open(path) as f:
+                attempts = json.load(f)
+        attempts.append({"seconds": seconds, "exit": code, "resumed": resumed})
+        if os.path.isdir(self.run_dir):
+            write_json(path, attempts)
+        return attempts
 
     @property
     def name(self) -> str:
         return f"{self.algo} seed {self.seed}"
+
+
+def _run_training(cmd: list[str], log, env: dict[str, str]) -> int:
+    """Run one training to its end, as one of :data:`_RUNNING`; its exit status."""
+    with _RUNNING_LOCK:
+        if _STOP.is_set():
+            return 130
+        proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env, start_new_session=True)
+        _RUNNING.add(proc)
+    try:
+        return proc.wait()
+    finally:
+        with _RUNNING_LOCK:
+            _RUNNING.discard(proc)
+
+
+def _stop_trainings(signum, frame) -> None:
+    """Ctrl-C or SIGTERM during the protocol: start no more trainings and stop those under way, once each (each
+    saves its model: the next run of the protocol resumes it)."""
+    with _RUNNING_LOCK:
+        first = not _STOP.is_set()
+        _STOP.set()
+        running = list(_RUNNING)
+    if first:
+        print("\nstopping: the trainings under way save their models; run the same command again to resume", flush=True)
+        for proc in running:
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGTERM)
 
 
 def _child_env(threads: int) -> dict[str, str]:
@@ -145,7 +243,8 @@ def _sha256(path: str) -> str:
 
 def run_local(jobs: Iterable, workers: int, report: Callable[[str], None] = print) -> tuple[list, list[str]]:
     """Run ``job.run()`` for every job on ``workers`` threads (trainings are subprocesses, so threads suffice);
-    returns (results, failure messages)."""
+    returns (results, failure messages). Ctrl-C or SIGTERM stops it (:func:`_stop_trainings`): the trainings under
+    way save their models, no other starts, and :class:`Interrupted` is raised when they have."""
     jobs = list(jobs)
     results, failures = [], []
 
@@ -154,13 +253,25 @@ def run_local(jobs: Iterable, workers: int, report: Callable[[str], None] = prin
             out = job.run()
             _report_done(job, out, report)
             return out
+        except Interrupted:
+            return None
         except Exception as err:  # noqa: BLE001 - a failed job is reported, the others go on
             failures.append(f"{getattr(job, 'name', job)}: {err}")
             report(f"  FAILED: {failures[-1]}")
             return None
 
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        results = list(pool.map(one, jobs))
+    handlers = {}
+    if threading.current_thread() is threading.main_thread():
+        handlers = {sig: signal.signal(sig, _stop_trainings) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+            results = list(pool.map(one, jobs))
+    finally:
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+    if _STOP.is_set():
+        _STOP.clear()
+        raise Interrupted("the protocol was stopped; its finished and interrupted trainings are kept: run it again to go on")
     return results, failures
 
 

@@ -171,7 +171,7 @@ def run_paper(
         t6.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
         per_seed = [e for e in (evaluation(a, j) for j in done[a]) if e is not None]
         t6s.add([LABELS[a], len(per_seed)], seed_cells(per_seed))
-    tables += [t5, t6, t6s]
+    tables += [t5, t6, t6s, _training_times(order, done, budget)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
     _write_report(out, tables, figures, failures, budget, seeds)
@@ -179,6 +179,27 @@ def run_paper(
     for f in failures:
         report(f"  failed: {f}")
     return {"tables": files, "figures": figures, "failures": failures}
+
+
+def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: int) -> Table:
+    """The protocol's cost from its own timing: each training's wall time (its attempts' sum, ``done.json``) and
+    throughput, and the totals (one training at a time; with ``--workers`` W the protocol's wall time is about
+    the total over W)."""
+    table = Table(
+        "training_time",
+        f"Training cost: wall time of each training ({budget} agent-steps; interrupted and resumed attempts summed)",
+        ["Algorithms", "Seed"],
+        {"minutes": "minutes", "agent_steps_per_s": "agent-steps/s"},
+    )
+    total = 0.0
+    for a in order:
+        for job in sorted(done[a], key=lambda j: j.seed):
+            with open(os.path.join(job.run_dir, "done.json")) as f:
+                seconds = float(json.load(f)["seconds"])
+            total += seconds
+            table.add([LABELS[a], job.seed], {"minutes": (seconds / 60, None), "agent_steps_per_s": (budget / seconds, None)})
+    table.add(["all trainings", "—"], {"minutes": (total / 60, None)})
+    return table
 
 
 def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report) -> list[str]:
@@ -228,7 +249,8 @@ def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_
 
 def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
     """Decision time per UAV (cached in ``out/decision_times.json``): ETS-MAPPO actors for 3–10 UAVs on a 20 × 20
-    map and 3 UAVs on 20–50 maps, one UAV's observation in, its action out (as the benchmark)."""
+    map and 3 UAVs on 20–50 maps, one UAV's observation in, its action out (as the benchmark): the SB3 model's
+    ``predict`` and, with onnxruntime installed, the exported actor's."""
     from sb3_mets.common.measure import bench_latency
 
     path = os.path.join(out, "decision_times.json")
@@ -236,10 +258,19 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
         with open(path) as f:
             return json.load(f)
     report("timing decisions per UAV (Fig. 11)")
+    try:  # the exported actor too, with the deploy extra
+        import onnxruntime  # noqa: F401
+
+        onnx = True
+    except ImportError:
+        onnx = False
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         for n_uavs, grid in [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]:
-            rows.append({"n_uavs": n_uavs, "grid": grid, "ms_per_uav": 1e3 * bench_latency(n_uavs, grid, calls, tmp)})
+            row = {"n_uavs": n_uavs, "grid": grid, "ms_per_uav": 1e3 * bench_latency(n_uavs, grid, calls, tmp)}
+            if onnx:
+                row["onnx_ms_per_uav"] = 1e3 * bench_latency(n_uavs, grid, calls, tmp, onnx=True)
+            rows.append(row)
     write_json(path, rows)
     return rows
 

@@ -105,6 +105,10 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     :param noisy_rollouts: keep the critic's NoisyNet noise on while collecting rollouts (it is always on in
         training updates and off for deterministic prediction)
     :param target_kl: stop an epoch early when the approximate KL exceeds this (None: never)
+    :param mask_known_obstacles: the actor never takes a move that the env's action masks forbid (one ending
+        within ``d_safe`` of a known obstacle, ``env_method("action_masks")``, as sb3-contrib's MaskablePPO reads
+        them): masked in rollouts, in training's log-probabilities and entropy, and in ``predict`` given
+        ``action_masks``. Off by default: the paper's rows are unmasked.
     :param n_agents: UAVs per env copy (consecutive VecEnv slots); None: read from the METS env's config.
         A team critic (``policy_kwargs={"team_critic": True}``, the default) runs once per copy.
     """
@@ -136,6 +140,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         chunk_length: int = 10,
         noisy_rollouts: bool = True,
         target_kl: float | None = None,
+        mask_known_obstacles: bool = False,
         n_agents: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -178,6 +183,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self.chunk_length = chunk_length
         self.noisy_rollouts = noisy_rollouts
         self.target_kl = target_kl
+        self.mask_known_obstacles = mask_known_obstacles
         self._bind_mets_env(n_agents)
         self._check_values()
         if _init_setup_model:
@@ -232,6 +238,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         # the buffer keeps the critic's input (the team's image, once per copy): computed in the rollout, not
         # again in every epoch, and a sixth smaller than the agent-specific image
         buffer_space = spaces.Dict({**self.observation_space.spaces, "state": self.policy.critic_input_space})
+        if self.mask_known_obstacles:  # each step's masks, for training's log-probabilities
+            buffer_space["action_mask"] = spaces.Box(0, 1, (self.action_space.n,), dtype=np.float32)
         self.rollout_buffer = ChunkedDictRolloutBuffer(
             self.n_steps,
             buffer_space,
@@ -321,9 +329,10 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         # made here enters a backward pass (the buffer keeps NumPy copies)
         while n_steps < n_rollout_steps:
             rollout_buffer.store_critic_state(self._critic_state)
+            masks = self._action_masks(env)
             with th.inference_mode():
                 obs_tensor = obs_as_tensor(self._last_obs, self.device)
-                actions, log_probs = self.policy(obs_tensor)
+                actions, log_probs = self.policy(obs_tensor, action_masks=None if masks is None else th.as_tensor(masks))
                 critic_in = self._critic_inputs(obs_tensor["state"])
                 values_norm = self._group_values(critic_in, self._last_episode_starts, advance=True)
                 values = denormalize(values_norm)
@@ -340,7 +349,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             self._bootstrap_time_limits(rewards, dones, infos, denormalize)
 
             rollout_buffer.add(
-                {**self._last_obs, "state": critic_in.cpu().numpy()},
+                {**self._last_obs, "state": critic_in.cpu().numpy(), **({} if masks is None else {"action_mask": masks})},
                 actions.reshape(-1, 1),
                 rewards,
                 self._last_episode_starts,
@@ -358,6 +367,28 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         callback.update_locals(locals())
         callback.on_rollout_end()
         return True
+
+    # ------------------------------------------------------------------ known-obstacle masks
+    def _action_masks(self, env: VecEnv) -> np.ndarray | None:
+        """With ``mask_known_obstacles``: the env's action masks (num_envs, 9) bool, read as sb3-contrib's
+        ``get_action_masks`` reads them; else None."""
+        if not self.mask_known_obstacles:
+            return None
+        return np.stack(env.env_method("action_masks")).astype(bool)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, action_masks=None):
+        """SB3's ``predict``; with ``mask_known_obstacles`` and ``action_masks`` (n, 9) (the env's
+        ``action_masks()``, which evaluation passes), over the allowed moves only."""
+        if action_masks is None or not self.mask_known_obstacles:
+            return super().predict(observation, state, episode_start, deterministic)
+        obs = np.asarray(observation["obs"] if isinstance(observation, dict) else observation, dtype=np.float32)
+        single = obs.ndim == 1
+        with th.inference_mode():
+            masks = th.as_tensor(np.asarray(action_masks, dtype=bool).reshape(-1, self.action_space.n), device=self.device)
+            obs_tensor = th.as_tensor(obs[None] if single else obs, device=self.device)
+            distribution = self.policy.action_distribution(obs_tensor, masks)
+            actions = distribution.get_actions(deterministic=deterministic).cpu().numpy()
+        return (actions[0] if single else actions), state
 
     # ------------------------------------------------------------------ training
     def train(self) -> None:
@@ -394,7 +425,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     def _actor_step(self, batch: ChunkSamples, clip_range: float) -> dict[str, Any]:
         """One actor step on a minibatch: Eq. 17 (:func:`actor_loss`) over its UAV-steps, unless its approximate
         KL ends training (``stop``)."""
-        log_prob, entropy = self.policy.evaluate_actions(batch.obs.flatten(0, 2), batch.actions.long().flatten())
+        masks = None if batch.action_masks is None else batch.action_masks.flatten(0, 2)
+        log_prob, entropy = self.policy.evaluate_actions(batch.obs.flatten(0, 2), batch.actions.long().flatten(), masks)
         old_log_prob, advantages = batch.old_log_prob.flatten(), batch.advantages.flatten()
         loss, policy_loss, entropy_loss = actor_loss(log_prob, old_log_prob, advantages, entropy, clip_range, self.ent_coef)
         kl = approx_kl(log_prob, old_log_prob)

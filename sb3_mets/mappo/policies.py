@@ -22,10 +22,19 @@ from sb3_mets.common.speedups import sample_categorical
 from sb3_mets.common.team_state import team_state, team_state_shape
 from sb3_mets.common.value_norm import ValueNorm
 
-__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS"]
+__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "mask_logits"]
 
 #: critic extractors by name, for YAML files: ``policy_kwargs: "dict(critic_extractor_class='stee')"``
 CRITIC_EXTRACTORS = {"mlp": StateMLPExtractor, "stee": STEEExtractor}
+
+
+def mask_logits(logits: th.Tensor, action_masks: th.Tensor | None) -> th.Tensor:
+    """The logits with the moves that ``action_masks`` forbids (False) set to -1e8, as sb3-contrib's
+    ``MaskableCategorical`` does: they get probability 0 and add nothing to the entropy (``mask_known_obstacles``).
+    ``action_masks`` None: the logits unchanged."""
+    if action_masks is None:
+        return logits
+    return logits.masked_fill(~action_masks.bool(), -1e8)
 
 
 class MAPPOPolicy(ObsActorMixin, BasePolicy):
@@ -145,13 +154,15 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         return data
 
     # ------------------------------------------------------------------ actor
-    def action_distribution(self, obs: th.Tensor) -> CategoricalDistribution:
-        """π(·|o) from the flat observation batch (N, obs_size)."""
-        return self.action_dist.proba_distribution(action_logits=self.action_logits(obs))
+    def action_distribution(self, obs: th.Tensor, action_masks: th.Tensor | None = None) -> CategoricalDistribution:
+        """π(·|o) from the flat observation batch (N, obs_size); with ``action_masks`` (N, 9), over the allowed moves."""
+        return self.action_dist.proba_distribution(action_logits=self.action_logits(obs, action_masks))
 
-    def evaluate_actions(self, obs: th.Tensor, actions: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        """Log-probability and entropy of ``actions`` under the current actor."""
-        distribution = self.action_distribution(obs)
+    def evaluate_actions(
+        self, obs: th.Tensor, actions: th.Tensor, action_masks: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Log-probability and entropy of ``actions`` under the current actor (masked by ``action_masks``)."""
+        distribution = self.action_distribution(obs, action_masks)
         return distribution.log_prob(actions), distribution.entropy()
 
     #: what :meth:`actor_module` outputs (the ONNX export records it)
@@ -161,9 +172,9 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         """The decentralized actor alone, flat observation (n, obs_size) -> logits of the 9 moves (n, 9)."""
         return nn.Sequential(self.actor_norm, self.actor_net, self.action_net)
 
-    def action_logits(self, obs: th.Tensor) -> th.Tensor:
-        """Unnormalized log-probabilities of the 9 moves, (N, 9)."""
-        return self.action_net(self.actor_net(self.actor_norm(obs.float())))
+    def action_logits(self, obs: th.Tensor, action_masks: th.Tensor | None = None) -> th.Tensor:
+        """Unnormalized log-probabilities of the 9 moves, (N, 9) (the masked moves' at -1e8: :func:`mask_logits`)."""
+        return mask_logits(self.action_net(self.actor_net(self.actor_norm(obs.float()))), action_masks)
 
     def _predict(self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False) -> th.Tensor:
         obs = obs_part(observation)
@@ -171,10 +182,13 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
             return self.action_logits(obs).argmax(dim=-1)
         return self.action_distribution(obs).get_actions(deterministic=False)
 
-    def forward(self, obs: dict[str, th.Tensor], deterministic: bool = False) -> tuple[th.Tensor, th.Tensor]:
-        """Actions and their log-probabilities (the critic runs separately, with its state); drawn by
-        :func:`~sb3_mets.common.speedups.sample_categorical`, the action distribution's draw at less cost."""
-        logits = self.action_logits(obs["obs"])
+    def forward(
+        self, obs: dict[str, th.Tensor], deterministic: bool = False, action_masks: th.Tensor | None = None
+    ) -> tuple[th.Tensor, th.Tensor]:
+        """Actions and their log-probabilities (the critic runs separately, with its state), over the moves
+        ``action_masks`` allows when given; drawn by :func:`~sb3_mets.common.speedups.sample_categorical`, the
+        action distribution's draw at less cost."""
+        logits = self.action_logits(obs["obs"], action_masks)
         if not deterministic:
             return sample_categorical(logits)
         distribution = self.action_dist.proba_distribution(action_logits=logits)

@@ -1,0 +1,25 @@
+"""Independent PPO baselines: SB3's and sb3-contrib's own algorithms on the parameter-shared METS VecEnv.
+
+Every VecEnv slot is a UAV, so one policy is shared by the UAVs (parameter sharing) and each slot's value is
+learned from that UAV's own flat observation (independent learning: no centralized critic, unlike MAPPO).
+Nothing is subclassed; the configuration (``zoo_configs/ippo*.yml``) and the env make them ours:
+
+- ``ippo``: :class:`stable_baselines3.PPO` with ``"MlpPolicy"``;
+- ``ippo_lstm``: :class:`sb3_contrib.RecurrentPPO` with ``"MlpLstmPolicy"`` (an LSTM in actor and critic);
+- ``ippo_masked``: :class:`sb3_contrib.MaskablePPO` with ``"MlpPolicy"``, reading the VecEnv's action masks
+  (``env_method("action_masks")``: the moves that end within ``d_safe`` of a known obstacle are never taken).
+
+What a saved model needs beyond SB3's own data (the algorithm's name, the env id and the scenario) is set on
+the model by :func:`sb3_mets.common.mets_model.record_origin`, which the training CLI calls; SB3's ``save``
+writes a model's attributes into its ``.zip``.
+"""
+
+from __future__ import annotations
+
+from sb3_contrib import MaskablePPO, RecurrentPPO
+from stable_baselines3 import PPO
+
+#: the independent learners by name
+IPPO_VARIANTS = {"ippo": PPO, "ippo_lstm": RecurrentPPO, "ippo_masked": MaskablePPO}
+
+__all__ = ["IPPO_VARIANTS"]

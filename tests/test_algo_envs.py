@@ -1,0 +1,79 @@
+"""The VecEnv an algorithm needs, built for it: ``make_vec_env(algo=...)``, an env id given to a learner, and the env
+an exported actor reads (``OnnxActor.make_env``)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sb3_mets import ETSMAPPO, IQL, QMIX
+from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
+from sb3_mets.common.mets_model import METSModelMixin
+from sb3_mets.envs import EnvVersionError, make_vec_env
+
+
+@pytest.mark.parametrize("algo", sorted(ALGO_ENV_KWARGS))
+def test_make_vec_env_sets_what_the_algorithm_needs(algo):
+    venv = make_vec_env(2, seed=0, algo=algo, max_steps=12)
+    needs = {k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}
+    config = venv.mets_config.to_dict()
+    assert {k: config[k] for k in needs} == needs and config["max_steps"] == 12
+    obs = venv.reset()
+    assert isinstance(obs, dict) == (config["obs_type"] == "dict") and venv.num_envs == 6
+
+
+def test_make_vec_env_refuses_a_contradiction_and_an_unknown_name():
+    with pytest.raises(ValueError, match=r"algo='ets_mappo' runs with obs_type='dict', but obs_type='flat' was given"):
+        make_vec_env(1, algo="ets_mappo", obs_type="flat")
+    with pytest.raises(ValueError, match=r"gcla=True, but gcla=False"):
+        make_vec_env(1, algo="gcla_mappo", gcla=False)
+    with pytest.raises(ValueError, match=r"algo='ppo' is unknown; allowed: .*ets_mappo"):
+        make_vec_env(1, algo="ppo")
+
+
+@pytest.mark.parametrize("cls, args", [(ETSMAPPO, ("MAPPOPolicy",)), (QMIX, ()), (IQL, ())])
+def test_a_learner_takes_an_env_id(cls, args):
+    model = cls(*args, env="METS-v1", seed=0)
+    name = next(n for n, c in ALGOS.items() if c is cls)
+    needs = {k: v for k, v in ALGO_ENV_KWARGS[name].items() if v is not None}
+    assert model.env.num_envs == 3 and model.n_agents == 3  # one env copy of the default scenario
+    assert {k: model.env_config[k] for k in needs} == needs and model.env_id == "METS-v1"
+    actions, _ = model.predict(model.env.reset(), deterministic=True)
+    assert actions.shape == (3,)
+
+
+def test_a_retired_or_unknown_env_id_is_refused():
+    with pytest.raises(EnvVersionError, match="'METS-v0' is retired.*'METS-v1'"):
+        ETSMAPPO("MAPPOPolicy", "METS-v0")
+    with pytest.raises(ValueError, match="'CartPole-v1' is unknown; allowed: METS-v1"):
+        QMIX(env="CartPole-v1")
+
+
+def test_a_subclass_finds_its_registered_name():
+    class MyETS(ETSMAPPO):
+        pass
+
+    assert MyETS.registered_name() == "ets_mappo" and MyETS.make_env(1).mets_config.gcla
+    with pytest.raises(ValueError, match="not an sb3_mets algorithm"):
+        type("Alone", (METSModelMixin,), {}).registered_name()
+
+
+def test_the_exported_actor_builds_the_env_it_reads(tmp_path):
+    pytest.importorskip("onnxruntime")
+    from sb3_mets.common.onnx_export import export_actor
+    from sb3_mets.deploy import OnnxActor
+
+    venv = make_vec_env(2, seed=5, algo="ets_mappo", agent_id=True, max_steps=12)
+    model = ETSMAPPO("MAPPOPolicy", venv, seed=0)
+    onnx_path, _ = export_actor(model, str(tmp_path / "actor.onnx"), "ets_mappo", model.env_config)
+    actor = OnnxActor(onnx_path)
+    assert actor.layout["env_id"] == "METS-v1" and actor.layout["env_config"]["obs_type"] == "flat"
+    env = actor.make_env(2, seed=5)
+    assert env.config.to_dict() == {**model.env_config, "obs_type": "flat"}
+    venv.seed(5)  # the model seeded its env with its own seed
+    obs, dict_obs = env.reset(), venv.reset()
+    assert np.array_equal(obs, dict_obs["obs"])  # the model's own observations, flat
+    assert np.array_equal(actor.predict(obs)[0], model.predict(dict_obs, deterministic=True)[0])
+    assert actor.make_env(max_steps=20).config.max_steps == 20
+    with pytest.raises(ValueError, match=r"grid_size 20×20 in the actor vs 30×30 asked"):
+        actor.make_env(grid_size=(30, 30))

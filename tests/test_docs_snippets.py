@@ -1,0 +1,226 @@
+"""Every code block of README.md and docs/*.md, as written there, in the test suite: a snippet or command that
+breaks fails here.
+
+The blocks of a file run in document order, in one namespace and one temporary folder, so that a block can use
+what an earlier one made (README: the model trained and exported by its commands is the ``actor.onnx`` its
+Python blocks load). Budgets are shrunk, the snippets are not copied:
+
+- ```python blocks run as they are, with every SB3 ``learn`` capped at :data:`SNIPPET_BUDGET` agent-steps (the
+  :func:`capped_learning` fixture caps ``BaseAlgorithm._setup_learn``, where every SB3 and sb3_mets learner reads
+  its budget; an on-policy learner still collects one whole rollout);
+- ```bash blocks: every ``python -m sb3_mets.<cli>`` command (and each ``bash scripts/bootstrap.sh`` job, as the
+  command it runs) is parsed by that CLI's own parser, so a renamed flag, a flag the CLI does not take or an
+  unknown algorithm fails; the quick ones then run with their budgets shrunk by flags appended after the
+  snippet's (argparse keeps the last value): :data:`RUN_FLAGS`. A file's first plain ``train`` command (no
+  ``-i``, ``--resume`` or ``-optimize``) runs with :data:`TRAIN_FLAGS`; the other trainings, the protocol
+  (``experiments``), the benchmarks and ``enjoy``'s GIF (minutes each) are parsed only.
+"""
+
+from __future__ import annotations
+
+import configparser
+import pathlib
+import re
+import shlex
+
+import pytest
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+#: the most agent-steps a snippet's ``learn`` runs
+SNIPPET_BUDGET = 256
+#: flags appended to a command that is run: the same command with a tiny budget
+RUN_FLAGS = {
+    "sb3_mets.enjoy": ["--no-render", "--episodes", "1"],
+    "sb3_mets.evaluate": ["--episodes", "2"],
+    "sb3_mets.export": ["--check", "100"],
+    "sb3_mets.demo": ["--episodes", "1"],
+}
+#: flags appended to the training that is run: one rollout of one env copy (10 env steps), one episode for the
+#: evaluation and one for ``--final-eval``
+TRAIN_FLAGS = ["-n", "30", "--eval-episodes", "1", "--final-eval", "1", "-params", "n_envs:1", "n_steps:10"]
+
+_FENCE = re.compile(r"^```(\w*)\n(.*?)^```", re.M | re.S)
+_OPTIONAL = re.compile(r"\[(--?[^\]]*)\]")  # "[--env-kwargs gcla:True]": an optional part, checked as well
+
+
+def code_blocks(path: pathlib.Path) -> list[tuple[str, str, int]]:
+    """(language, code, line number) of each fenced block of a Markdown file, in order."""
+    text = path.read_text()
+    return [(m.group(1), m.group(2), text.count("\n", 0, m.start()) + 2) for m in _FENCE.finditer(text)]
+
+
+def shell_commands(code: str) -> list[list[str]]:
+    """A bash block's commands as argument lists (continuation lines joined, comments dropped)."""
+    out = []
+    for line in code.replace("\\\n", " ").splitlines():
+        words = shlex.split(_OPTIONAL.sub(r"\1", line), comments=True)
+        if words:
+            out.append(words)
+    return out
+
+
+def sb3_mets_command(words: list[str]) -> tuple[str, list[str]] | None:
+    """(module, arguments) of a ``python -m sb3_mets...`` or ``bash scripts/bootstrap.sh JOB`` command, else None."""
+    if words[:2] == ["bash", "scripts/bootstrap.sh"]:
+        return _bootstrap_job(words[2], words[3:])
+    for i, word in enumerate(words[:-2]):
+        if word.endswith("python") and words[i + 1] == "-m" and words[i + 2].startswith("sb3_mets"):
+            return words[i + 2], words[i + 3 :]
+    return None
+
+
+def _bootstrap_job(job: str, extra: list[str]) -> tuple[str, list[str]] | None:
+    """The command a bootstrap.sh job runs (its ``JOB) exec "$py" -m MODULE ARGS "$@"`` line) with ``extra``."""
+    script = (ROOT / "scripts" / "bootstrap.sh").read_text()
+    assert re.search(rf"^case \"\$job\" in [\w|]*\b{job}\b", script, re.M), f"bootstrap.sh has no job {job!r}"
+    match = re.search(rf"^\s*{job}\) exec \"\$py\" -m (sb3_mets\S*) ?(.*?)\"\$@\"", script, re.M)
+    return None if match is None else (match.group(1), shlex.split(match.group(2)) + extra)
+
+
+def parser_of(module: str):
+    from sb3_mets import benchmark, demo, enjoy, evaluate, export, train
+    from sb3_mets.experiments import __main__ as experiments
+
+    parsers = {
+        "sb3_mets.train": train.build_parser,
+        "sb3_mets.enjoy": enjoy.build_parser,
+        "sb3_mets.evaluate": evaluate.build_parser,
+        "sb3_mets.export": export.build_parser,
+        "sb3_mets.demo": demo.build_parser,
+        "sb3_mets.benchmark": benchmark.build_parser,
+        "sb3_mets.experiments": experiments.build_parser,
+    }
+    assert module in parsers, f"python -m {module}: no such sb3_mets CLI; allowed: {', '.join(parsers)}"
+    return parsers[module]()
+
+
+def check_command(module: str, argv: list[str]):
+    """The parsed flags of ``python -m module argv``; fails on a flag or a value the CLI does not take."""
+    from sb3_mets.algos import ALGOS, PLANNERS
+    from sb3_mets.envs import VEC_ENV_KINDS
+
+    try:
+        args = parser_of(module).parse_args(argv)
+    except SystemExit as err:
+        pytest.fail(f"python -m {module} {shlex.join(argv)}: its parser refuses it (exit {err.code})")
+    names = [*ALGOS, *PLANNERS]
+    for key in ("algo", "algos", "planners"):
+        value = getattr(args, key, None) or []
+        for name in [value] if isinstance(value, str) else value:
+            assert name in names, f"python -m {module} {shlex.join(argv)}: {name!r} is not a registered algorithm"
+    if module == "sb3_mets.train":
+        from sb3_mets.train import _problem
+
+        assert args.vec_env in VEC_ENV_KINDS
+        problem = _problem(args)
+        assert problem is None or problem.startswith("-i "), f"python -m {module} {shlex.join(argv)}: {problem}"
+    return args
+
+
+def run_command(module: str, argv: list[str], trained: set[str]) -> None:
+    """Run a quick command with its budget shrunk (see the module docstring); parse the others only."""
+    import importlib
+
+    check_command(module, argv)
+    if module == "sb3_mets.train":
+        if {"-i", "--trained-agent", "--resume", "-optimize", "--optimize-hyperparameters"} & set(argv) or trained:
+            return
+        trained.add(module)
+        argv = argv + TRAIN_FLAGS
+    elif module in RUN_FLAGS:
+        argv = argv + RUN_FLAGS[module]
+    else:
+        return
+    rc = importlib.import_module(module).main(argv)
+    assert rc == 0, f"python -m {module} {shlex.join(argv)} exited {rc}"
+
+
+def check_pip_extras(words: list[str]) -> None:
+    """``pip install ... '.[X]'`` / ``'sb3_mets[X]'``: extra X exists in setup.cfg."""
+    config = configparser.ConfigParser()
+    config.read(ROOT / "setup.cfg")
+    extras = set(config["options.extras_require"])
+    for word in words:
+        for extra in re.findall(r"^(?:\.|sb3_mets)\[(\w+)\]$", word):
+            assert extra in extras, f"{shlex.join(words)}: no extra {extra!r}; setup.cfg has {sorted(extras)}"
+
+
+@pytest.fixture
+def one_torch_thread():
+    """One torch thread, as the CLIs' workers use: the suite's processes share the cores."""
+    import torch as th
+
+    threads = th.get_num_threads()
+    th.set_num_threads(1)
+    yield
+    th.set_num_threads(threads)
+
+
+@pytest.fixture
+def capped_learning(monkeypatch):
+    """Every SB3 ``learn`` runs at most :data:`SNIPPET_BUDGET` agent-steps; yields the budgets it was asked for."""
+    from stable_baselines3.common.base_class import BaseAlgorithm
+
+    setup_learn = BaseAlgorithm._setup_learn
+    asked: list[int] = []
+
+    def capped(self, total_timesteps, *args, **kwargs):
+        asked.append(total_timesteps)
+        return setup_learn(self, min(total_timesteps, SNIPPET_BUDGET), *args, **kwargs)
+
+    monkeypatch.setattr(BaseAlgorithm, "_setup_learn", capped)
+    return asked
+
+
+@pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
+def test_code_blocks_run(doc, tmp_path, monkeypatch, capped_learning, one_torch_thread):
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "__snippet__"}
+    trained: set[str] = set()
+    for language, code, line in code_blocks(doc):
+        if language == "python":
+            exec(compile(code, f"{doc.name}:{line}", "exec"), namespace)
+        elif language == "bash":
+            for words in shell_commands(code):
+                check_pip_extras(words)
+                command = sb3_mets_command(words)
+                if command is not None:
+                    run_command(*command, trained)
+    if doc.name == "README.md":  # its snippets' budgets reached learn, and were capped there
+        assert {60_000, 20_000} <= set(capped_learning)
+
+
+def test_the_blocks_are_found():
+    """The harness sees the README's blocks (a fence it missed would go untested)."""
+    blocks = code_blocks(ROOT / "README.md")
+    python = [code for language, code, _ in blocks if language == "python"]
+    assert len(python) == 7 and "OnnxActor" in python[0] and "make_vec_env(8" in python[2]
+    commands = [sb3_mets_command(w) for language, code, _ in blocks if language == "bash" for w in shell_commands(code)]
+    modules = {c[0] for c in commands if c}
+    assert {"sb3_mets.train", "sb3_mets.enjoy", "sb3_mets.evaluate", "sb3_mets.export", "sb3_mets.experiments"} <= modules
+    assert {language for language, _, _ in blocks} == {"python", "bash"}  # no block in a language left unchecked
+    # the bootstrap job is read as the command it runs, with the snippet's flags after the script's
+    assert sb3_mets_command(["bash", "scripts/bootstrap.sh", "train", "-n", "600000"])[1][-2:] == ["-n", "600000"]
+    # an optional part in brackets is checked too
+    assert shell_commands("python -m sb3_mets.evaluate --episodes 20 [--env-kwargs gcla:True]")[0][-2:] == [
+        "--env-kwargs",
+        "gcla:True",
+    ]
+
+
+@pytest.mark.parametrize(
+    "module, argv",
+    [
+        ("sb3_mets.export", ["--algo", "ets_mappo", "--episodes", "3"]),  # a flag export does not take
+        ("sb3_mets.train", ["--algo", "ets_mappo", "--vec-env", "dummy"]),  # rl_zoo3's VecEnv kinds are not ours
+        ("sb3_mets.train", ["--algo", "ppo"]),  # not an sb3_mets algorithm
+        ("sb3_mets.train", ["--budget", "5"]),  # experiments' flag, not train's
+        ("sb3_mets.experiments", ["paper", "--algos", "mappo", "dqn"]),
+        ("sb3_mets.plot", []),  # no such CLI
+    ],
+)
+def test_a_wrong_command_fails(module, argv):
+    with pytest.raises((pytest.fail.Exception, AssertionError)):
+        check_command(module, argv)

@@ -1,0 +1,119 @@
+"""The RL Zoo's own tools on our logs (issue 18, item 6): ``rl_zoo3.plots`` in agent-steps on ``logs/`` and on the
+protocol's ``runs/``, and ``enjoy`` / ``evaluate`` loading the checkpoints of ``--save-freq``."""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+TINY = ["-n", "1200", "--eval-freq", "300", "--eval-episodes", "2", "--env-kwargs", "max_steps:10"]
+TINY += ["-params", "n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1"]  # rollouts of 50 x 6 = 300 agent-steps
+
+
+def _run(module, *args, cwd):
+    return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=600)
+
+
+@pytest.fixture(scope="module")
+def logs(tmp_path_factory):
+    cwd = tmp_path_factory.mktemp("zoo")
+    args = [a if a != "1200" else "1100" for a in TINY]  # -n 1100: 4 rollouts of 300 agent-steps, 100 past -n
+    proc = _run("sb3_mets.train", "--algo", "mappo", "-f", "logs", "--seed", "1", "--save-freq", "600", *args, cwd=cwd)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    assert "training runs 1200 agent-steps (400 env steps), 100 agent-steps (33.3333 env steps) past -n" in proc.stdout
+    return cwd
+
+
+@pytest.fixture(scope="module")
+def protocol(tmp_path_factory):
+    from sb3_mets.experiments.jobs import TrainJob
+
+    out = tmp_path_factory.mktemp("paper")
+    params = ("n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1")
+    for seed in (1, 2):
+        job = TrainJob("mappo", seed, 1200, str(out), eval_freq=300, eval_episodes=2, params=params)
+        job.run()
+        job.run()  # reused: the link stays as it is
+    return out
+
+
+def _zoo_plot(monkeypatch, main, *argv):
+    """Run an rl_zoo3 plotting entry point in this process; the figure it would show."""
+    pytest.importorskip("seaborn", reason="the plots extra (pip install -e '.[plots]') is not installed")
+    pytest.importorskip("pandas", reason="the plots extra (pip install -e '.[plots]') is not installed")
+    pytest.importorskip("scipy", reason="the plots extra (pip install -e '.[plots]') is not installed")
+    from matplotlib import pyplot as plt
+
+    shown = []
+    monkeypatch.setattr(plt, "show", lambda *a, **k: shown.append(plt.gcf()))
+    monkeypatch.setattr(sys, "argv", ["zoo", *argv])
+    plt.close("all")
+    main()
+    return shown
+
+
+def test_monitor_counts_agent_steps_as_the_budget_and_evaluations_do(logs):
+    from stable_baselines3.common.monitor import load_results
+
+    run = logs / "logs" / "mappo" / "METS-v1_1"
+    frame = load_results(str(run))
+    assert (frame["l"] == 3 * frame["length"]).all()  # agent-steps of a team episode of `length` env steps
+    assert frame["l"].sum() == 1200 == np.load(run / "evaluations.npz")["timesteps"][-1]
+
+
+def test_plot_train_on_logs_in_agent_steps(logs, monkeypatch):
+    from rl_zoo3.plots.plot_train import plot_train
+
+    shown = _zoo_plot(monkeypatch, plot_train, "-a", "mappo", "-e", "METS-v1", "-f", str(logs / "logs"), "-w", "2")
+    (line,) = shown[0].axes[0].get_lines()
+    x = line.get_xdata()
+    assert x[-1] == 1200 and np.all(np.diff(x) == 30)  # a copy's episode: 10 env steps of 3 UAVs, 30 agent-steps
+
+
+def test_all_plots_on_logs_and_on_the_protocols_runs(logs, protocol, monkeypatch, capsys, tmp_path):
+    from rl_zoo3.plots.all_plots import all_plots
+
+    for folder, trials in ((logs / "logs", 1), (protocol / "runs", 2)):
+        post = tmp_path / f"post{trials}"
+        _zoo_plot(monkeypatch, all_plots, "-a", "mappo", "-e", "METS-v1", "-f", str(folder), "--no-display", "-o", str(post))
+        table = capsys.readouterr().out
+        assert "0.0 +/- 0.0" not in table
+        with open(f"{post}.pkl", "rb") as f:
+            curve = pickle.load(f)["METS-v1"][f"MAPPO-{folder}"]
+        assert curve["timesteps"].tolist() == [300, 600, 900, 1200]  # agent-steps, as -n counts
+        assert curve["mean_per_eval"].shape == (4, trials)  # the protocol's seeds are the Zoo's runs, merged
+    assert (protocol / "runs" / "mappo" / "METS-v1_2" / "evaluations.npz").is_file()
+    assert (protocol / "runs" / "mappo" / "METS-v1_2").resolve() == (protocol / "runs" / "seed_2" / "mappo" / "METS-v1_1")
+
+
+def test_load_checkpoints_as_the_zoos_enjoy(logs):
+    run = logs / "logs" / "mappo" / "METS-v1_1"
+    assert sorted(p.name for p in run.glob("rl_model_*_steps.zip")) == ["rl_model_1200_steps.zip", "rl_model_600_steps.zip"]
+    common = ["--algo", "mappo", "-f", "logs", "--episodes", "1"]
+    proc = _run("sb3_mets.enjoy", *common, "--no-render", "--load-checkpoint", "600", cwd=logs)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "rl_model_600_steps.zip" in proc.stdout
+    proc = _run("sb3_mets.evaluate", *common, "--load-last-checkpoint", "--out", "last", cwd=logs)
+    assert proc.returncode == 0 and "rl_model_1200_steps.zip" in proc.stdout, proc.stderr[-2000:]
+    proc = _run("sb3_mets.enjoy", *common, "--load-checkpoint", "700", cwd=logs)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "no rl_model_700_steps.zip; available: 600, 1200" in proc.stderr
+    proc = _run("sb3_mets.evaluate", *common, "--load-best", "--load-last-checkpoint", cwd=logs)
+    assert proc.returncode == 2 and "not allowed with argument" in proc.stderr
+
+
+def test_the_zoo_links_survive_a_copy_of_the_tree(protocol, tmp_path):
+    import shutil
+
+    from sb3_mets.experiments.jobs import TrainJob
+
+    copy = tmp_path / "copy"
+    shutil.copytree(protocol, copy)  # links become real folders
+    link = copy / "runs" / "mappo" / "METS-v1_1"
+    assert link.is_dir() and not link.is_symlink()
+    TrainJob("mappo", 1, 1200, str(copy), eval_freq=300).link_zoo_run()
+    assert link.is_symlink() and link.resolve() == (copy / "runs" / "seed_1" / "mappo" / "METS-v1_1").resolve()
