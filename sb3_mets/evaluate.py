@@ -2,6 +2,7 @@
 
     python -m sb3_mets.evaluate --algo ets_mappo -f logs [--exp-id N | --model path.zip] [--load-best]
         [--episodes 20] [--seed 0] [--env-kwargs max_steps:100 n_targets:15] [--out PREFIX] [--stochastic]
+        [--collisions]
     python -m sb3_mets.evaluate --algo lawnmower --episodes 20 --seed 1000
 
 Prints the mean ± std over the episodes of episode reward, coverage rate, collisions, first searches,
@@ -40,6 +41,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="path prefix of the CSV and JSON files (default: the model's run folder/evaluation_seedS, or "
         "evaluation/ALGO_seedS for a planner, with the --env-kwargs appended)",
     )
+    parser.add_argument(
+        "--collisions",
+        action="store_true",
+        help="also sort each episode's collisions by what the UAV knew and did (avoidable: it ended on a cell it "
+        "knew to be within d_safe of an obstacle; entered, stayed, moved on; on the obstacle or beside it)",
+    )
     return parser
 
 
@@ -60,6 +67,12 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "deterministic": not args.stochastic,
         }
+        breakdown = None
+        if args.collisions:
+            from sb3_mets.common.collisions import collision_breakdown
+
+            breakdown = collision_breakdown(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
+            meta["collision_breakdown"] = breakdown
         paths = write_evaluation(prefix, results, meta)
     except (CLIError, ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
@@ -69,6 +82,8 @@ def main(argv: list[str] | None = None) -> int:
         f"{'stochastic' if args.stochastic else 'deterministic'}: mean ± std (95% CI half-width of the mean)"
     )
     print("\n".join(report_lines(results, episodes=False, ci=True)))
+    if breakdown is not None:
+        print("collisions per episode, by kind: " + ", ".join(f"{k} {v:.2f}" for k, v in breakdown.items()))
     print("wrote " + ", ".join(paths))
     return 0
 

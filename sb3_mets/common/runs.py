@@ -31,6 +31,7 @@ __all__ = [
     "evaluate_team",
     "fly",
     "record_flight",
+    "pettingzoo_flight",
     "mean_ci",
     "summarize",
     "summary_rows",
@@ -194,6 +195,25 @@ def _batch(obs: dict, agents: list[str]):
     return np.stack([obs[a] for a in agents])
 
 
+def pettingzoo_flight(policy: Any, env: Any, seed: int, deterministic: bool = True):
+    """Fly one episode of the PettingZoo env ``env`` (reset with ``seed``) with ``policy``, yielding after the reset
+    (None) and after each step (the UAVs' actions, (n_uavs,)): the caller reads the env between steps. A recurrent
+    policy carries its state; one that takes action masks (:func:`wants_action_masks`) gets the env's."""
+    obs, _ = env.reset(seed=seed)
+    agents = list(env.possible_agents)
+    masked, state, starts = wants_action_masks(policy), None, np.ones(len(agents), dtype=bool)
+    yield None
+    while env.agents:
+        masks = {"action_masks": env.action_masks()} if masked else {}
+        actions, state = policy.predict(
+            _batch(obs, agents), state=state, episode_start=starts, deterministic=deterministic, **masks
+        )
+        actions = np.asarray(actions).reshape(-1)
+        starts = np.zeros(len(agents), dtype=bool)
+        obs, _, _, _, _ = env.step(dict(zip(agents, actions.tolist())))
+        yield actions
+
+
 def record_flight(
     policy: Any,
     env_kwargs: dict[str, Any],
@@ -211,23 +231,15 @@ def record_flight(
     from sb3_mets.envs import mets_v1
 
     env = mets_v1.parallel_env(render_mode="rgb_array", **env_kwargs)
-    obs, _ = env.reset(seed=seed)
-    agents = list(env.possible_agents)
     wanted = None if steps is None else {s for s in steps if s <= env.config.max_steps}
-    frames, t = [env.render()], 0
-    kept = {0: frames[0]} if wanted is None or 0 in wanted else {}
-    masked, state, starts = wants_action_masks(policy), None, np.ones(len(agents), dtype=bool)
-    while env.agents and (wanted is None or gif or picture or t < max(wanted, default=0)):
-        masks = {"action_masks": env.action_masks()} if masked else {}
-        actions, state = policy.predict(
-            _batch(obs, agents), state=state, episode_start=starts, deterministic=deterministic, **masks
-        )
-        starts = np.zeros(len(agents), dtype=bool)
-        obs, _, _, _, _ = env.step(dict(zip(agents, np.asarray(actions).reshape(-1).tolist())))
-        t += 1
+    frames: list[np.ndarray] = []
+    kept: dict[int, np.ndarray] = {}
+    for t, _ in enumerate(pettingzoo_flight(policy, env, seed, deterministic)):  # t = 0: the reset
         frames.append(env.render())
         if wanted is None or t in wanted:
             kept[t] = frames[-1]
+        if wanted is not None and not (gif or picture) and t >= max(wanted, default=0):
+            break
     env.close()
     if picture:
         import matplotlib.image
