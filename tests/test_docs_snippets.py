@@ -13,7 +13,9 @@ Python blocks load). Budgets are shrunk, the snippets are not copied:
   unknown algorithm fails; the quick ones then run with their budgets shrunk by flags appended after the
   snippet's (argparse keeps the last value): :data:`RUN_FLAGS`. A file's first plain ``train`` command (no
   ``-i``, ``--resume`` or ``-optimize``) runs with :data:`TRAIN_FLAGS`; the other trainings, the protocol
-  (``experiments``), the benchmarks and ``enjoy``'s GIF (minutes each) are parsed only.
+  (``experiments``), the benchmarks and ``enjoy``'s GIF (minutes each) are parsed only, and so is a command on
+  a ``--model`` under ``experiments/`` (a results page's command on the outputs of the run it reports, which
+  the repository does not keep).
 """
 
 from __future__ import annotations
@@ -130,6 +132,9 @@ def run_command(module: str, argv: list[str], trained: set[str]) -> None:
         trained.add(module)
         argv = argv + TRAIN_FLAGS
     elif module in RUN_FLAGS:
+        model = argv[argv.index("--model") + 1] if "--model" in argv[:-1] else None
+        if model is not None and model.startswith("experiments/"):  # git-ignored run outputs: parsed only
+            return
         argv = argv + RUN_FLAGS[module]
     else:
         return
