@@ -154,8 +154,10 @@ def evaluate_team(
     state, starts = None, np.ones(venv.num_envs, dtype=bool)
     ended: dict[int, dict[str, float]] = {}  # order of ending -> metrics, or copy -> metrics (one_per_copy)
     masked = wants_action_masks(model)
+    if masked:  # sb3-contrib's reading of a VecEnv's masks (env_method("action_masks")), as MaskablePPO's
+        from sb3_contrib.common.maskable.utils import get_action_masks
     while len(ended) < n_episodes:
-        masks = {"action_masks": np.stack(venv.env_method("action_masks"))} if masked else {}
+        masks = {"action_masks": get_action_masks(venv)} if masked else {}
         actions, state = model.predict(obs, state=state, episode_start=starts, deterministic=deterministic, **masks)
         obs, _, dones, infos = venv.step(actions)
         starts = dones

@@ -374,7 +374,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         ``get_action_masks`` reads them; else None."""
         if not self.mask_known_obstacles:
             return None
-        return np.stack(env.env_method("action_masks")).astype(bool)
+        from sb3_contrib.common.maskable.utils import get_action_masks
+
+        return get_action_masks(env).astype(bool)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, action_masks=None):
         """SB3's ``predict``; with ``mask_known_obstacles`` and ``action_masks`` (n, 9) (the env's
