@@ -17,6 +17,9 @@ from sb3_mets.common.mets_model import env_version_problem
 from sb3_mets.envs import make_vec_env
 from sb3_mets.envs.registration import ENV_ID, EnvVersionError, env_module
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_env_version")
+
 
 def _run(module, *args, cwd):
     return subprocess.run([sys.executable, "-m", module, *args], capture_output=True, text=True, cwd=cwd, timeout=300)

@@ -11,6 +11,9 @@ import pytest
 
 from sb3_mets.envs import METRIC_KEYS, make_vec_env
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_evaluate")
+
 SUMMARY = ["metric", "mean", "std", "ci95", "episodes"]
 
 

@@ -11,6 +11,9 @@ import sys
 
 import pytest
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_experiments")
+
 TABLES = ["table2", "table2_seeds", "table3", "table4", "table5", "table6", "table6_seeds"]
 FIGURES = ["fig8_reward", "fig9_metrics", "fig10_snapshots", "fig11_decision_time", "fig12_ablation_reward"]
 ARGS = ["--budget", "600", "--seeds", "1", "--algos", "mappo", "iql", "--episodes", "2", "--eval-freq", "300"]
@@ -86,6 +89,7 @@ def test_a_crashed_training_is_redone(protocol, tmp_path):
     assert (copy / "tables" / "training_time.md").is_file()
 
 
+@pytest.mark.xdist_group("test_experiments_stop")  # needs no fixture: free to run beside the module's others
 def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     """SIGTERM to the protocol: the training under way saves its model, the command exits 130; run again, the
     training is resumed from its timestep count (not restarted) and finished."""

@@ -12,6 +12,9 @@ import pytest
 
 from sb3_mets.envs import make_vec_env
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_ippo")
+
 IPPOS = ["ippo", "ippo_lstm", "ippo_masked"]
 #: 2 env copies x 3 UAVs = 6 slots; a rollout is 50 x 6 = 300 agent-steps
 TINY = ["--eval-episodes", "2", "--seed", "3", "-f", "logs", "-params", "n_envs:2", "n_steps:50", "batch_size:150"]

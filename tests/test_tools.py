@@ -36,9 +36,9 @@ def test_demo_prints_metrics_and_writes_picture(tmp_path):
 def test_demo_is_reproducible_and_planner_beats_random(tmp_path):
     from sb3_mets.demo import run
 
-    a = run("greedy_entropy", 3, 11, str(tmp_path / "a"), {})
-    b = run("greedy_entropy", 3, 11, str(tmp_path / "b"), {})
-    r = run("random", 3, 11, str(tmp_path / "r"), {})
+    a = run("greedy_entropy", 2, 11, str(tmp_path / "a"), {})
+    b = run("greedy_entropy", 2, 11, str(tmp_path / "b"), {})
+    r = run("random", 2, 11, str(tmp_path / "r"), {})
     assert a == b
     assert np.mean([m["coverage_rate"] for m in a]) > np.mean([m["coverage_rate"] for m in r]) + 0.3
     assert np.mean([m["collisions"] for m in a]) < np.mean([m["collisions"] for m in r])

@@ -11,6 +11,9 @@ import sys
 import numpy as np
 import pytest
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_train_cli")
+
 TINY = [
     "-n",
     "1200",

@@ -6,6 +6,9 @@ import pytest
 
 from sb3_mets.envs import make_vec_env
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_wrong_model")
+
 
 @pytest.fixture(scope="module")
 def models(tmp_path_factory):

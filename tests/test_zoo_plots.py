@@ -10,6 +10,9 @@ import sys
 import numpy as np
 import pytest
 
+#: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
+pytestmark = pytest.mark.xdist_group("test_zoo_plots")
+
 TINY = ["-n", "1200", "--eval-freq", "300", "--eval-episodes", "2", "--env-kwargs", "max_steps:10"]
 TINY += ["-params", "n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1"]  # rollouts of 50 x 6 = 300 agent-steps
 
