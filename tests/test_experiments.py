@@ -57,7 +57,8 @@ def test_every_table_and_figure(protocol):
     with open(out / "tables" / "table4.csv") as f:
         assert [int(r["target_numbers"]) for r in csv.DictReader(f) if r["algorithms"] == "IQL"] == [5, 10, 15]
     assert "MAPPO | × | ×" in (out / "tables" / "table5.md").read_text()
-    assert "Table 2" in (out / "report.md").read_text()
+    report = (out / "report.md").read_text()
+    assert "Table 2" in report and "Every training also had `-params n_envs:2`" in report  # the rows' non-zoo values
 
 
 def test_a_second_run_reuses_the_trainings(protocol):

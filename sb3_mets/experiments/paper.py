@@ -174,7 +174,7 @@ def run_paper(
     tables += [t5, t6, t6s, _training_times(order, done, budget)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
-    _write_report(out, tables, figures, failures, budget, seeds)
+    _write_report(out, tables, figures, failures, budget, seeds, params)
     report(f"wrote {len(files)} table files and {len(figures)} figures under {out}; report: {out}/report.md")
     for f in failures:
         report(f"  failed: {f}")
@@ -275,7 +275,7 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
     return rows
 
 
-def _write_report(out, tables, figures, failures, budget, seeds) -> None:
+def _write_report(out, tables, figures, failures, budget, seeds, params=None) -> None:
     from sb3_mets.common.measure import machine_info
 
     info = machine_info()
@@ -283,9 +283,10 @@ def _write_report(out, tables, figures, failures, budget, seeds) -> None:
         "# The paper's protocol: results",
         "",
         f"Budget {budget} agent-steps ({budget // 3} env steps with 3 UAVs) per training, seeds {seeds}.",
-        f"Machine: {json.dumps(info)}",
-        "",
     ]
+    if params:  # the rows are then not the zoo configs' alone: say so beside every table
+        lines.append(f"Every training also had `-params {' '.join(params)}` (beside its zoo config).")
+    lines += [f"Machine: {json.dumps(info)}", ""]
     for t in tables:
         lines += [t.markdown(), ""]
     lines += ["## Figures", ""] + [f"![{os.path.basename(f)}](figures/{os.path.basename(f)})" for f in figures]
