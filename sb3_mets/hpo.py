@@ -8,8 +8,11 @@ keyword arguments; the converter alone turns a stored trial's params back into t
   the BPTT chunk length Y, and for the STEE critic its ConvLSTM channels and the NoisyNet σ0;
 - QMIX, IQL: learning rate, batch size, target update interval, exploration fraction, final ε;
 - MADDPG, MATD3: learning rate, critic learning-rate scale, batch size, τ, Gumbel temperature;
-- the independent PPOs (``ippo``, ``ippo_lstm``, ``ippo_masked``): rl_zoo3's own PPO and RecurrentPPO spaces,
-  as they are SB3's algorithms.
+- the independent PPOs (``ippo``, ``ippo_lstm``, ``ippo_masked``): the MAPPO family's PPO values (learning rate,
+  ``n_steps``, epochs, clip range, entropy coefficient, GAE λ) in SB3's PPO keywords. The minibatch stays the
+  config's (1,200 agent-steps, which divides every rollout of the 24 VecEnv slots). Not rl_zoo3's own PPO space:
+  it is sized for one env and suggests minibatches down to 4 agent-steps, which on 24 slots makes one trial of
+  300,000 agent-steps run for hours.
 """
 
 from __future__ import annotations
@@ -22,14 +25,20 @@ __all__ = ["SAMPLERS", "CONVERTERS", "OPTIMIZE_METRICS"]
 OPTIMIZE_METRICS = ("episode_reward", "coverage_rate", "first_searches")
 
 
-def _mappo_space(trial, stee: bool) -> None:
+def _ppo_space(trial, critic_learning_rate: bool = False) -> None:
+    """What every PPO of the project tunes (MAPPO's separate critic adds its own learning rate)."""
     trial.suggest_float("learning_rate", 1e-4, 2e-3, log=True)
-    trial.suggest_float("critic_learning_rate", 1e-4, 2e-3, log=True)
-    trial.suggest_categorical("n_steps", [50, 100, 200, 400])
+    if critic_learning_rate:
+        trial.suggest_float("critic_learning_rate", 1e-4, 2e-3, log=True)
+    trial.suggest_categorical("n_steps", [50, 100, 200, 400])  # per slot; x 24 slots, a multiple of 1,200
     trial.suggest_int("n_epochs", 2, 15)
     trial.suggest_categorical("clip_range", [0.1, 0.2, 0.3])
     trial.suggest_float("ent_coef", 1e-4, 5e-2, log=True)
     trial.suggest_categorical("gae_lambda", [0.9, 0.95, 0.98, 1.0])
+
+
+def _mappo_space(trial, stee: bool) -> None:
+    _ppo_space(trial, critic_learning_rate=True)
     trial.suggest_categorical("chunk_length", [5, 10, 25])  # each divides every n_steps above
     if stee:
         trial.suggest_categorical("conv_lstm_channels", [4, 8, 16])
@@ -85,24 +94,6 @@ def _sampler(space, convert):
     return sample
 
 
-def _zoo_ppo():
-    """rl_zoo3's PPO and RecurrentPPO samplers and their converter (``rl_zoo3.hyperparams_opt``, read on first use)."""
-    from rl_zoo3.hyperparams_opt import convert_onpolicy_params, sample_ppo_lstm_params, sample_ppo_params
-
-    return sample_ppo_params, sample_ppo_lstm_params, convert_onpolicy_params
-
-
-def _zoo_sampler(which: int):
-    def sample(trial, n_actions: int = 9, n_envs: int = 1, additional_args: dict | None = None) -> dict[str, Any]:
-        return _zoo_ppo()[which](trial, n_actions, n_envs, additional_args or {})
-
-    return sample
-
-
-def convert_zoo_ppo_params(params: dict[str, Any]) -> dict[str, Any]:
-    return _zoo_ppo()[2](params)
-
-
 CONVERTERS = {
     "mappo": convert_mappo_params,
     "gcla_mappo": convert_mappo_params,
@@ -112,9 +103,9 @@ CONVERTERS = {
     "qmix": convert_plain,
     "maddpg": convert_maddpg_params,
     "matd3": convert_maddpg_params,
-    "ippo": convert_zoo_ppo_params,
-    "ippo_lstm": convert_zoo_ppo_params,
-    "ippo_masked": convert_zoo_ppo_params,
+    "ippo": convert_plain,
+    "ippo_lstm": convert_plain,
+    "ippo_masked": convert_plain,
 }
 SAMPLERS = {
     "mappo": _sampler(lambda t: _mappo_space(t, stee=False), convert_mappo_params),
@@ -125,7 +116,7 @@ SAMPLERS = {
     "qmix": _sampler(_q_space, convert_plain),
     "maddpg": _sampler(_maddpg_space, convert_maddpg_params),
     "matd3": _sampler(_maddpg_space, convert_maddpg_params),
-    "ippo": _zoo_sampler(0),
-    "ippo_lstm": _zoo_sampler(1),
-    "ippo_masked": _zoo_sampler(0),
+    "ippo": _sampler(_ppo_space, convert_plain),
+    "ippo_lstm": _sampler(_ppo_space, convert_plain),
+    "ippo_masked": _sampler(_ppo_space, convert_plain),
 }

@@ -64,6 +64,8 @@ MAPPO_PARAMS = {
     "gae_lambda": 0.95,
     "chunk_length": 10,
 }
+#: the independent PPOs' space: MAPPO's without the critic's own learning rate and the BPTT chunk
+PPO_PARAMS = {k: v for k, v in MAPPO_PARAMS.items() if k not in ("critic_learning_rate", "chunk_length")}
 Q_PARAMS = {
     "learning_rate": 5e-4,
     "batch_size": 128,
@@ -108,6 +110,9 @@ MADDPG_PARAMS = {
         ),
         ("qmix", Q_PARAMS, Q_PARAMS),
         ("iql", Q_PARAMS, Q_PARAMS),
+        ("ippo", PPO_PARAMS, PPO_PARAMS),
+        ("ippo_lstm", PPO_PARAMS, PPO_PARAMS),
+        ("ippo_masked", PPO_PARAMS, PPO_PARAMS),
         (
             "maddpg",
             MADDPG_PARAMS,

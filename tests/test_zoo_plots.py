@@ -1,5 +1,6 @@
-"""The RL Zoo's own tools on our logs (issue 18, item 6): ``rl_zoo3.plots`` in agent-steps on ``logs/`` and on the
-protocol's ``runs/``, and ``enjoy`` / ``evaluate`` loading the checkpoints of ``--save-freq``."""
+"""The RL Zoo's own tools on our logs: ``rl_zoo3.plots`` in agent-steps on ``logs/`` and on the protocol's output
+folder (its runs linked as ``OUT/ALGO/METS-v1_S``), and ``enjoy`` / ``evaluate`` loading the checkpoints of
+``--save-freq`` and a protocol's seeds."""
 
 from __future__ import annotations
 
@@ -80,7 +81,7 @@ def test_plot_train_on_logs_in_agent_steps(logs, monkeypatch):
 def test_all_plots_on_logs_and_on_the_protocols_runs(logs, protocol, monkeypatch, capsys, tmp_path):
     from rl_zoo3.plots.all_plots import all_plots
 
-    for folder, trials in ((logs / "logs", 1), (protocol / "runs", 2)):
+    for folder, trials in ((logs / "logs", 1), (protocol, 2)):
         post = tmp_path / f"post{trials}"
         _zoo_plot(monkeypatch, all_plots, "-a", "mappo", "-e", "METS-v1", "-f", str(folder), "--no-display", "-o", str(post))
         table = capsys.readouterr().out
@@ -89,8 +90,8 @@ def test_all_plots_on_logs_and_on_the_protocols_runs(logs, protocol, monkeypatch
             curve = pickle.load(f)["METS-v1"][f"MAPPO-{folder}"]
         assert curve["timesteps"].tolist() == [300, 600, 900, 1200]  # agent-steps, as -n counts
         assert curve["mean_per_eval"].shape == (4, trials)  # the protocol's seeds are the Zoo's runs, merged
-    assert (protocol / "runs" / "mappo" / "METS-v1_2" / "evaluations.npz").is_file()
-    assert (protocol / "runs" / "mappo" / "METS-v1_2").resolve() == (protocol / "runs" / "seed_2" / "mappo" / "METS-v1_1")
+    assert (protocol / "mappo" / "METS-v1_2" / "evaluations.npz").is_file()
+    assert (protocol / "mappo" / "METS-v1_2").resolve() == (protocol / "runs" / "seed_2" / "mappo" / "METS-v1_1")
 
 
 def test_load_checkpoints_as_the_zoos_enjoy(logs):
@@ -109,6 +110,15 @@ def test_load_checkpoints_as_the_zoos_enjoy(logs):
     assert proc.returncode == 2 and "not allowed with argument" in proc.stderr
 
 
+def test_enjoy_and_evaluate_fly_a_protocol_seed_through_its_zoo_link(protocol):
+    common = ["--algo", "mappo", "-f", str(protocol), "--episodes", "1"]
+    proc = _run("sb3_mets.enjoy", *common, "--exp-id", "2", "--no-render", cwd=protocol)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert f"{protocol}/mappo/METS-v1_2/METS-v1.zip" in proc.stdout and "coverage_rate" in proc.stdout
+    proc = _run("sb3_mets.evaluate", *common, "--out", "latest", cwd=protocol)  # no --exp-id: the latest, seed 2
+    assert proc.returncode == 0 and "METS-v1_2" in proc.stdout, proc.stderr[-2000:]
+
+
 def test_the_zoo_links_survive_a_copy_of_the_tree(protocol, tmp_path):
     import shutil
 
@@ -116,7 +126,7 @@ def test_the_zoo_links_survive_a_copy_of_the_tree(protocol, tmp_path):
 
     copy = tmp_path / "copy"
     shutil.copytree(protocol, copy)  # links become real folders
-    link = copy / "runs" / "mappo" / "METS-v1_1"
+    link = copy / "mappo" / "METS-v1_1"
     assert link.is_dir() and not link.is_symlink()
     TrainJob("mappo", 1, 1200, str(copy), eval_freq=300).link_zoo_run()
     assert link.is_symlink() and link.resolve() == (copy / "runs" / "seed_1" / "mappo" / "METS-v1_1").resolve()

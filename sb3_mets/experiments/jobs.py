@@ -70,9 +70,10 @@ class TrainJob:
 
     @property
     def zoo_run_dir(self) -> str:
-        """``out/runs/ALGO/METS-v1_S``: a link to :attr:`run_dir`, so that ``out/runs`` is also an RL Zoo log folder
-        (``logs/ALGO/ENV_N``, one run per seed) that ``rl_zoo3.plots`` read as they read ``logs/``."""
-        return os.path.join(self.out, "runs", self.algo, f"{ENV_ID}_{self.seed}")
+        """``out/ALGO/METS-v1_S``: a link to :attr:`run_dir`, so that ``out`` is also an RL Zoo log folder
+        (``logs/ALGO/ENV_N``, one run per seed) that ``enjoy -f out``, ``evaluate -f out`` and ``rl_zoo3.plots``
+        read as they read ``logs/``."""
+        return os.path.join(self.out, self.algo, f"{ENV_ID}_{self.seed}")
 
     def link_zoo_run(self) -> None:
         """Make :attr:`zoo_run_dir` point at :attr:`run_dir` (a relative link; nothing where links cannot be made)."""
