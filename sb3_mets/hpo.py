@@ -11,8 +11,8 @@ keyword arguments; the converter alone turns a stored trial's params back into t
 - the independent PPOs (``ippo``, ``ippo_lstm``, ``ippo_masked``): the MAPPO family's PPO values (learning rate,
   ``n_steps``, epochs, clip range, entropy coefficient, GAE λ) in SB3's PPO keywords. The minibatch stays the
   config's (1,200 agent-steps, which divides every rollout of the 24 VecEnv slots). Not rl_zoo3's own PPO space:
-  it is sized for one env and suggests minibatches down to 4 agent-steps, which on 24 slots makes one trial of
-  300,000 agent-steps run for hours.
+  it is sized for one env and suggests minibatches down to 4 agent-steps: thousands of gradient steps per
+  rollout of the 24 slots (docs/algorithms.md).
 """
 
 from __future__ import annotations
