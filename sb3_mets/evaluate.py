@@ -57,7 +57,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         policy, env_kwargs, model_path = policy_from_arguments(parser, args)
-        results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
+        breakdown = None
+        if args.collisions:  # the metrics and the breakdown from one flight of the PettingZoo env
+            from sb3_mets.common.collisions import fly_counting_collisions
+
+            results, breakdown = fly_counting_collisions(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
+        else:
+            results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
         prefix = args.out or default_prefix(args.algo, model_path, args.seed, args.env_kwargs)
         meta = {
             "algo": args.algo,
@@ -67,11 +73,7 @@ def main(argv: list[str] | None = None) -> int:
             "seed": args.seed,
             "deterministic": not args.stochastic,
         }
-        breakdown = None
-        if args.collisions:
-            from sb3_mets.common.collisions import collision_breakdown
-
-            breakdown = collision_breakdown(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
+        if breakdown is not None:
             meta["collision_breakdown"] = breakdown
         paths = write_evaluation(prefix, results, meta)
     except (CLIError, ValueError, OSError) as err:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from sb3_mets.common.collisions import collision_breakdown
+from sb3_mets.common.collisions import collision_breakdown, fly_counting_collisions
 from sb3_mets.common.runs import fly, load_policy
 
 
@@ -29,6 +29,16 @@ def test_a_policy_that_keeps_the_masks_never_collides():
     policy, kwargs = load_policy("greedy_entropy", None, {})
     counts = collision_breakdown(policy, kwargs, 1, seed=1000)
     assert counts["collisions"] == 0
+
+
+@pytest.mark.parametrize("algo", ["lawnmower", "greedy_entropy"])
+def test_the_breakdowns_flight_gives_the_vecenvs_metrics(algo):
+    """``evaluate --collisions`` reads the metrics from the breakdown's PettingZoo flight: episode for episode, they
+    are those of the batched VecEnv's (the same seeds, the same deterministic moves)."""
+    policy, kwargs = load_policy(algo, None, {})
+    results, counts = fly_counting_collisions(policy, kwargs, 3, seed=1000)
+    assert results == fly(policy, kwargs, 3, 1000)
+    assert counts["collisions"] == pytest.approx(sum(r["collisions"] for r in results) / 3)
 
 
 def test_bad_episodes():

@@ -72,6 +72,20 @@ def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
     assert data["summary"]["length"]["mean"] == 30 and data["env_kwargs"]["n_targets"] == 5
 
 
+def test_evaluate_with_the_collision_breakdown_gives_the_same_episodes(tiny_model, tmp_path):
+    """``--collisions`` flies the episodes once, through the PettingZoo env: the metrics are those of the plain
+    evaluation (the batched VecEnv's), and the breakdown's total is their collisions."""
+    args = ["--algo", "mappo", "--model", str(tiny_model), "--episodes", "3", "--seed", "7"]
+    plain = _evaluate(*args, "--out", "plain/run", cwd=tmp_path)
+    split = _evaluate(*args, "--out", "split/run", "--collisions", cwd=tmp_path)
+    assert plain.returncode == 0 and split.returncode == 0, plain.stderr + split.stderr
+    assert "collisions per episode, by kind: collisions" in split.stdout
+    with open(tmp_path / "plain" / "run_episodes.csv") as fa, open(tmp_path / "split" / "run_episodes.csv") as fb:
+        assert fa.read() == fb.read()
+    _, data = _check_files(tmp_path / "split" / "run", 3, 7)
+    assert data["collision_breakdown"]["collisions"] == pytest.approx(data["summary"]["collisions"]["mean"])
+
+
 @pytest.mark.parametrize("planner", ["random", "lawnmower", "greedy_entropy"])
 def test_evaluate_planners(planner, tmp_path):
     proc = _evaluate("--algo", planner, "--episodes", "2", "--seed", "3", cwd=tmp_path)

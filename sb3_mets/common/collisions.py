@@ -9,7 +9,9 @@ known). Each one is also counted by how it came:
   "stay" move, or a move clipped at the border); ``moved_on``: it was in collision and moved to another unsafe cell;
 - ``on_obstacle``: the UAV's cell is an obstacle; ``beside``: it is within ``d_safe`` of one.
 
-The PettingZoo env flies the episodes (episode i seeded ``seed + i``, as :func:`~sb3_mets.common.runs.fly`).
+The PettingZoo env flies the episodes (episode i seeded ``seed + i``, as :func:`~sb3_mets.common.runs.fly`), and
+:func:`fly_counting_collisions` gives the episodes' metrics from the same flight, so that an evaluation with the
+breakdown flies each episode once.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["collision_breakdown", "BREAKDOWN_KEYS"]
+__all__ = ["collision_breakdown", "fly_counting_collisions", "BREAKDOWN_KEYS"]
 
 #: the counts :func:`collision_breakdown` returns, in the order it prints them
 BREAKDOWN_KEYS = ("collisions", "avoidable", "unavoidable", "entered", "stayed", "moved_on", "on_obstacle", "beside")
@@ -29,6 +31,14 @@ def collision_breakdown(
     policy: Any, env_kwargs: dict[str, Any], episodes: int, seed: int, deterministic: bool = True
 ) -> dict[str, float]:
     """The counts of :data:`BREAKDOWN_KEYS` per episode (their means over ``episodes`` episodes)."""
+    return fly_counting_collisions(policy, env_kwargs, episodes, seed, deterministic)[1]
+
+
+def fly_counting_collisions(
+    policy: Any, env_kwargs: dict[str, Any], episodes: int, seed: int, deterministic: bool = True
+) -> tuple[list[dict[str, float]], dict[str, float]]:
+    """Each episode's metrics (those :func:`~sb3_mets.common.runs.fly` gives) and :func:`collision_breakdown`'s
+    counts, from one flight of the PettingZoo env."""
     from sb3_mets.common.runs import pettingzoo_flight
     from sb3_mets.envs import mets_v1
 
@@ -36,6 +46,7 @@ def collision_breakdown(
         raise ValueError(f"episodes={episodes} is invalid; allowed: an integer >= 1.")
     env = mets_v1.parallel_env(**env_kwargs)
     counts: Counter = Counter()
+    results = []
     for episode in range(episodes):
         seen = None  # before a step: the UAVs' cells, and the cells they know to be within d_safe of an obstacle
         for actions in pettingzoo_flight(policy, env, seed + episode, deterministic):
@@ -43,8 +54,9 @@ def collision_breakdown(
             if seen is not None and actions is not None:
                 _count(counts, obstacles, *seen, env.core.uav_cell[0])
             seen = (env.core.uav_cell[0].copy(), obstacles.known_unsafe[0].copy())
+        results.append(env.core.metrics(0))  # the episode has ended: the metrics of its last step's infos
     env.close()
-    return {key: counts[key] / episodes for key in BREAKDOWN_KEYS}
+    return results, {key: counts[key] / episodes for key in BREAKDOWN_KEYS}
 
 
 def _count(counts: Counter, obstacles, before: np.ndarray, known_unsafe: np.ndarray, after: np.ndarray) -> None:
