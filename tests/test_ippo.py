@@ -6,9 +6,11 @@ import json
 import subprocess
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from sb3_mets.envs import make_vec_env
 
@@ -16,6 +18,7 @@ from sb3_mets.envs import make_vec_env
 pytestmark = pytest.mark.xdist_group("test_ippo")
 
 IPPOS = ["ippo", "ippo_lstm", "ippo_masked"]
+ZOO_CONFIGS = Path(__file__).resolve().parents[1] / "zoo_configs"
 #: 2 env copies x 3 UAVs = 6 slots; a rollout is 50 x 6 = 300 agent-steps
 TINY = ["--eval-episodes", "2", "--seed", "3", "-f", "logs", "-params", "n_envs:2", "n_steps:50", "batch_size:150"]
 TINY += ["n_epochs:1"]
@@ -51,7 +54,9 @@ def test_train_saves_evaluates_and_records_the_model(run, capsys):
 
     model = ALGOS[algo].load(folder / "METS-v1.zip", device="cpu")
     assert type(model).__name__ == {"ippo": "PPO", "ippo_lstm": "RecurrentPPO", "ippo_masked": "MaskablePPO"}[algo]
-    assert model.lr_schedule(1.0) == 5e-4 and model.gamma == 0.99  # the zoo config's (Table 1)
+    config = yaml.safe_load((ZOO_CONFIGS / f"{algo}.yml").read_text())["METS-v1"]
+    assert model.lr_schedule(1.0) == config["learning_rate"] and model.gamma == 0.99  # the zoo config's (Table 1: γ)
+    assert model.ent_coef == config["ent_coef"] and model.gae_lambda == config["gae_lambda"]
 
 
 def test_resume_goes_on_to_the_new_budget(run):
