@@ -4,8 +4,9 @@ What differs from the RL Zoo, and why:
 
 - envs are the parameter-shared METS VecEnvs (``make_vec_env``): ``n_envs`` counts env copies, each of
   N_u UAV slots, so frequencies given in timesteps (agent-steps) are divided by copies × UAVs;
-- ``env_kwargs`` from the command line update the YAML's instead of replacing them (a GCLA row keeps its
-  ``gcla: true``), and each algorithm's needs (``obs_type: dict`` for the MAPPO family) are added;
+- ``env_kwargs`` from the command line (``--env-kwargs``, or ``-params env_kwargs:dict(...)``) update the YAML's
+  instead of replacing them (a GCLA row keeps its ``gcla: true``), and each algorithm's needs (``obs_type: dict``
+  for the MAPPO family) are added;
 - configs are read from this project's ``zoo_configs/`` and checked, with clear errors, before any log
   folder is made;
 - evaluation counts team episodes and logs the METS metrics; the logger writes stdout, CSV
@@ -208,7 +209,15 @@ class METSExperimentManager(ExperimentManager):
         self._check_hyperparameter_keys(hyperparams)
         if isinstance(hyperparams.get("policy_kwargs"), str):  # rl_zoo3 would eval() it: read literals only
             hyperparams["policy_kwargs"] = parse_policy_kwargs(hyperparams["policy_kwargs"])
-        merged = {**yaml_env_kwargs, **self._cli_env_kwargs}
+        # -params env_kwargs:... updates them as --env-kwargs does (super() took the file's or that value whole)
+        params_env_kwargs = (self.custom_hyperparams or {}).get("env_kwargs") or {}
+        if isinstance(params_env_kwargs, str):
+            params_env_kwargs = parse_policy_kwargs(params_env_kwargs, name="env_kwargs")
+        if not isinstance(params_env_kwargs, dict):
+            raise CLIError(
+                f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {params_env_kwargs!r}."
+            )
+        merged = {**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}
         needs = ALGO_ENV_KWARGS.get(self.algo, {})
         for k, v in needs.items():
             if k in merged and merged[k] != v and v is not None:

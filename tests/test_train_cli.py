@@ -139,6 +139,8 @@ def test_continue_training_and_enjoy(trained):
         (["--resume", "logs/nowhere"], "no args.yml"),
         (["--algo", "mappo", "-n", "-5"], "'-5' is invalid; allowed: a positive integer of agent-steps"),
         (["--algo", "mappo", "--env-kwargs", "max_steps=80"], "allowed: key:value, e.g. max_steps:100"),
+        (["--algo", "mappo", "-params", "env_kwargs:5"], "-params env_kwargs must be a mapping"),
+        (["--algo", "mappo", "-params", "env_kwargs:dict(max_steps=f(2))"], "env_kwargs 'dict(max_steps=f(2))' cannot"),
     ],
 )
 def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, message):
@@ -154,6 +156,22 @@ def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, messag
     assert message in proc.stderr, proc.stderr[-2000:]
     assert "Traceback" not in proc.stderr
     assert _digest(cwd / "logs") == before
+
+
+def test_params_env_kwargs_update_the_configs_as_env_kwargs_do(tmp_path):
+    """``-params env_kwargs:dict(...)`` (what ``experiments paper -params`` passes on) updates the zoo config's
+    env_kwargs key by key, under ``--env-kwargs``: the GCLA row keeps its ``gcla: true`` and ``agent_id``."""
+    args = ["--algo", "gcla_mappo", "-n", "300", "--eval-freq", "300", "--eval-episodes", "1", "-f", "logs"]
+    params = ["n_envs:2", "n_steps:50", "batch_size:150", "n_epochs:1", "env_kwargs:dict(ascent_steps=7, max_steps=25)"]
+    proc = _run("sb3_mets.train", *args, "-params", *params, "--env-kwargs", "max_steps:30", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    import json
+    import zipfile
+
+    with zipfile.ZipFile(tmp_path / "logs/gcla_mappo/METS-v1_1/METS-v1.zip") as archive:
+        scenario = json.loads(archive.read("data"))["env_config"]  # the env the model was trained on
+    assert scenario["ascent_steps"] == 7 and scenario["max_steps"] == 30  # --env-kwargs over -params
+    assert scenario["gcla"] is True and scenario["agent_id"] is True  # the zoo config's, kept
 
 
 def test_enjoy_bad_model_and_planner(tmp_path):

@@ -24,6 +24,8 @@ default: &default
   env_kwargs:
     agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
     gcla: true
+    ascent_steps: 4        # GCLA's ascent lasts the targets' escape (escape_cells); the env's default 10 costs
+                           # coverage (docs/RESULTS.md, "Tuning ETS-MAPPO on METS-v1")
 
 METS-v1:
   <<: *default

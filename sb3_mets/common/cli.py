@@ -49,9 +49,10 @@ def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
     return out
 
 
-def parse_policy_kwargs(text: str) -> dict[str, Any]:
+def parse_policy_kwargs(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
     """A Zoo config's ``policy_kwargs`` string (``"dict(net_arch=[64, 64])"`` or ``"{'net_arch': [64, 64]}"``) read
-    without ``eval``: keyword values must be Python literals (numbers, strings, lists, tuples, dicts)."""
+    without ``eval``: keyword values must be Python literals (numbers, strings, lists, tuples, dicts). ``name``:
+    the key the string was given for (``env_kwargs`` in ``-params``), for the error message."""
     import ast
 
     try:
@@ -63,10 +64,10 @@ def parse_policy_kwargs(text: str) -> dict[str, Any]:
         value = ast.literal_eval(node)
     except (SyntaxError, ValueError) as err:
         raise CLIError(
-            f"policy_kwargs {text!r} cannot be read ({err}); allowed: dict(key=literal, ...) or a mapping of literals."
+            f"{name} {text!r} cannot be read ({err}); allowed: dict(key=literal, ...) or a mapping of literals."
         ) from err
     if not isinstance(value, dict):
-        raise CLIError(f"policy_kwargs {text!r} is not a mapping; allowed: dict(key=literal, ...) or a mapping of literals.")
+        raise CLIError(f"{name} {text!r} is not a mapping; allowed: dict(key=literal, ...) or a mapping of literals.")
     return value
 
 
