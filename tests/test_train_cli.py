@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import csv
 import hashlib
+import json
 import os
 import subprocess
 import sys
+import zipfile
 
 import numpy as np
 import pytest
@@ -165,9 +167,6 @@ def test_params_env_kwargs_update_the_configs_as_env_kwargs_do(tmp_path):
     params = ["n_envs:2", "n_steps:50", "batch_size:150", "n_epochs:1", "env_kwargs:dict(ascent_steps=7, max_steps=25)"]
     proc = _run("sb3_mets.train", *args, "-params", *params, "--env-kwargs", "max_steps:30", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    import json
-    import zipfile
-
     with zipfile.ZipFile(tmp_path / "logs/gcla_mappo/METS-v1_1/METS-v1.zip") as archive:
         scenario = json.loads(archive.read("data"))["env_config"]  # the env the model was trained on
     assert scenario["ascent_steps"] == 7 and scenario["max_steps"] == 30  # --env-kwargs over -params
