@@ -12,6 +12,7 @@ import pytest
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
 from sb3_mets.common.onnx_export import export_actor, sample_observations
 from sb3_mets.envs import make_vec_env
+from sb3_mets.mappo import MAPPO_VARIANTS
 
 pytest.importorskip("onnxruntime")
 
@@ -19,14 +20,14 @@ pytest.importorskip("onnxruntime")
 def _model(algo):
     kwargs = {"max_steps": 12, "agent_id": True, **ALGO_ENV_KWARGS[algo]}
     venv = make_vec_env(2, seed=0, **kwargs)
-    if algo in ("mappo", "ets_mappo"):
+    if algo in MAPPO_VARIANTS:
         model = ALGOS[algo]("MAPPOPolicy", venv, n_steps=10, batch_size=60, n_epochs=1, seed=0).learn(60)
     else:
         model = ALGOS[algo](env=venv, buffer_size=200, learning_starts=30, batch_size=16, seed=0).learn(90)
     return model, {k: v for k, v in model.env_config.items()}
 
 
-@pytest.mark.parametrize("algo", ["mappo", "ets_mappo", "iql", "qmix", "maddpg"])
+@pytest.mark.parametrize("algo", ["mappo", "ets_mappo", "ets_mappo_conv", "iql", "qmix", "maddpg"])
 def test_onnx_actor_gives_the_models_actions(algo, tmp_path):
     from sb3_mets.deploy import OnnxActor
 

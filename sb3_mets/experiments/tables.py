@@ -40,6 +40,7 @@ LABELS = {
     "stee_mappo": "STEE-MAPPO",
     "gcla_mappo": "GCLA-MAPPO",
     "ets_mappo": "ETS-MAPPO",
+    "ets_mappo_conv": "ETS-MAPPO (conv actor)",
     "ippo": "IPPO",
     "ippo_lstm": "IPPO-LSTM",
     "ippo_masked": "IPPO (masked)",

@@ -33,10 +33,11 @@ from torch.nn import functional as F
 
 from sb3_mets.common.buffers import ChunkedDictRolloutBuffer, ChunkSamples
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.lsfv_conv import lsfv_window
 from sb3_mets.common.mets_model import METSModelMixin
 from sb3_mets.mappo.policies import MAPPOPolicy
 
-__all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO", "actor_loss", "critic_loss", "approx_kl"]
+__all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO", "ETSMAPPOConv", "actor_loss", "critic_loss", "approx_kl"]
 
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
@@ -118,6 +119,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     default_critic: ClassVar[type] = StateMLPExtractor
     #: the env's ``gcla`` this variant stands for (None: any)
     gcla: ClassVar[bool | None] = False
+    #: default ``policy_kwargs["lsfv_conv_channels"]`` (0: the plain MLP actor of SPEC §5)
+    default_lsfv_conv_channels: ClassVar[int] = 0
 
     def __init__(
         self,
@@ -152,6 +155,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     ) -> None:
         policy_kwargs = dict(policy_kwargs or {})
         policy_kwargs.setdefault("critic_extractor_class", self.default_critic)
+        if self.default_lsfv_conv_channels:
+            policy_kwargs.setdefault("lsfv_conv_channels", self.default_lsfv_conv_channels)
         super().__init__(
             policy,
             env,
@@ -222,6 +227,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self._setup_lr_schedule()
         self.critic_lr_schedule = FloatSchedule(self.critic_learning_rate)
         self.set_random_seed(self.seed)
+        self._fill_lsfv_window()
         self.policy = self.policy_class(  # type: ignore[assignment]
             self.observation_space,
             self.action_space,
@@ -256,6 +262,19 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         if self.clip_range_vf is not None:
             self.clip_range_vf = FloatSchedule(self.clip_range_vf)
         self._critic_state = self.policy.initial_critic_state(self.n_envs // self.critic_group)
+
+    def _fill_lsfv_window(self) -> None:
+        """A convolutional actor (``policy_kwargs["lsfv_conv_channels"]``) reads the LSFV's place in the observation
+        from the env's layout; kept in ``policy_kwargs``, so a saved model loads without an env."""
+        if not self.policy_kwargs.get("lsfv_conv_channels") or self.policy_kwargs.get("lsfv_window") is not None:
+            return
+        config = self._mets_config()
+        if config is None:
+            raise ValueError(
+                f"{type(self).__name__}: policy_kwargs lsfv_conv_channels={self.policy_kwargs['lsfv_conv_channels']} "
+                "needs a METS env (to find the LSFV in the observation) or policy_kwargs lsfv_window=(start, side)."
+            )
+        self.policy_kwargs["lsfv_window"] = lsfv_window(config)
 
     @property
     def recurrent_critic(self) -> bool:
@@ -524,3 +543,11 @@ class ETSMAPPO(MAPPO):
 
     default_critic = STEEExtractor
     gcla = True
+
+
+class ETSMAPPOConv(ETSMAPPO):
+    """``ets_mappo_conv``: ETS-MAPPO whose actor also reads convolutional features of its LSFV window
+    (:class:`~sb3_mets.common.lsfv_conv.LSFVConvActorNet`, 8 channels). Ours, beside the paper's rows: the
+    observation is the same, only the actor's network differs."""
+
+    default_lsfv_conv_channels = 8

@@ -15,6 +15,7 @@ from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.lsfv_conv import LSFVConvActorNet
 from sb3_mets.common.mlp import mlp
 from sb3_mets.common.noisy import reset_noise
 from sb3_mets.common.policies import ObsActorMixin, obs_part
@@ -55,6 +56,10 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         Eq. 10) share one value and the critic runs once per copy, not once per UAV
     :param ortho_init: orthogonal initialisation (gains sqrt(2) hidden, 0.01 policy head, 1 value head)
     :param feature_norm: LayerNorm on the actor's input (official MAPPO's feature normalization)
+    :param lsfv_conv_channels: 0: the actor is the plain MLP (SPEC §5); N > 0: the MLP reads, beside the
+        observation, N-channel convolutional features of the LSFV window (:class:`LSFVConvActorNet`, ours)
+    :param lsfv_window: (start, side) of the LSFV in the flat observation (needed with ``lsfv_conv_channels``;
+        the MAPPO learner fills it in from its env)
     :param optimizer_class: optimizer of both networks
     :param optimizer_kwargs: its keyword arguments (default eps=1e-5, as official MAPPO, and foreach=True)
     """
@@ -72,6 +77,8 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         team_critic: bool = True,
         ortho_init: bool = True,
         feature_norm: bool = True,
+        lsfv_conv_channels: int = 0,
+        lsfv_window: tuple[int, int] | None = None,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         use_sde: bool = False,
@@ -99,13 +106,26 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         self.team_critic = team_critic
         self.ortho_init = ortho_init
         self.feature_norm = feature_norm
+        self.lsfv_conv_channels = int(lsfv_conv_channels)
+        self.lsfv_window = None if lsfv_window is None else tuple(int(v) for v in lsfv_window)
         self.critic_lr_schedule = critic_lr_schedule or lr_schedule
         self._build(lr_schedule)
 
     def _build(self, lr_schedule: Schedule) -> None:
         obs_dim = int(np.prod(self.observation_space["obs"].shape))
-        self.actor_norm = nn.LayerNorm(obs_dim) if self.feature_norm else nn.Identity()
-        self.actor_net = mlp(obs_dim, self.net_arch, None, activation_fn=self.activation_fn)
+        if self.lsfv_conv_channels:  # the convolutional body normalizes the observation itself
+            if self.lsfv_window is None:
+                raise ValueError(
+                    f"lsfv_conv_channels={self.lsfv_conv_channels} needs lsfv_window=(start, side), the LSFV's place in "
+                    "the observation (sb3_mets.common.lsfv_conv.lsfv_window(config)); the MAPPO learners fill it in."
+                )
+            self.actor_norm = nn.Identity()
+            self.actor_net = LSFVConvActorNet(
+                obs_dim, self.lsfv_window, self.lsfv_conv_channels, self.net_arch, self.activation_fn, self.feature_norm
+            )
+        else:
+            self.actor_norm = nn.LayerNorm(obs_dim) if self.feature_norm else nn.Identity()
+            self.actor_net = mlp(obs_dim, self.net_arch, None, activation_fn=self.activation_fn)
         latent = self.net_arch[-1] if self.net_arch else obs_dim
         self.action_dist = make_proba_distribution(self.action_space)
         if not isinstance(self.action_dist, CategoricalDistribution):
@@ -148,6 +168,8 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
             team_critic=self.team_critic,
             ortho_init=self.ortho_init,
             feature_norm=self.feature_norm,
+            lsfv_conv_channels=self.lsfv_conv_channels,
+            lsfv_window=self.lsfv_window,
             lr_schedule=self._dummy_schedule,
             critic_lr_schedule=self._dummy_schedule,
         )
