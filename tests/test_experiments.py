@@ -47,6 +47,10 @@ def test_every_table_and_figure(protocol):
     with open(out / "eval" / "mappo_seed1_default.json") as f:  # the table shows the evaluation's figures
         evaluation = json.load(f)
     assert float(rows[1]["coverage_rate"]) == pytest.approx(evaluation["summary"]["coverage_rate"]["mean"])
+    # beside each cell, the paper's Table 2 value where the paper has the row (none for a planner)
+    assert [r["episode_reward_paper"] for r in rows] == ["24.85", "88.86", ""] and rows[1]["collisions_paper"] == "5.12"
+    mappo_line = next(line for line in (out / "tables" / "table2.md").read_text().splitlines() if "| MAPPO |" in line)
+    assert f"{evaluation['summary']['coverage_rate']['mean']:.2f} ± " in mappo_line and "(0.82)" in mappo_line
     with open(out / "tables" / "table3.csv") as f:
         t3 = list(csv.DictReader(f))
     assert [int(r["time_steps"]) for r in t3 if r["algorithms"] == "MAPPO"] == [50, 60, 80, 100]

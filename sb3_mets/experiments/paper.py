@@ -19,6 +19,7 @@ from sb3_mets.common.cli import CLIError
 from sb3_mets.common.io import write_json, write_text
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
 from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
+from sb3_mets.experiments.paper_values import PAPER_TABLE2, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE6
 from sb3_mets.experiments.tables import LABELS, TABLE2_METRICS, TABLE4_METRICS, Table, episode_cells, seed_cells
 
 __all__ = ["PAPER_ALGOS", "ABLATION_ALGOS", "DEFAULT_ALGOS", "run_paper"]
@@ -119,12 +120,14 @@ def run_paper(
         f"Table 2. Test results (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
         ["Algorithms"],
         TABLE2_METRICS,
+        paper=PAPER_TABLE2,
     )
     t2s = Table(
         "table2_seeds",
         f"Table 2 over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
         ["Algorithms", "Seeds"],
         TABLE2_METRICS,
+        paper=PAPER_TABLE2,
     )
     for a in order:
         t2.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
@@ -134,9 +137,9 @@ def run_paper(
         t2.add([LABELS[p]], episode_cells(evaluation(p, None)))
     tables += [t2, t2s]
     # Tables 3 and 4: generalization
-    for name, key, values, metrics, head in (
-        ("table3", "max_steps", MAX_STEPS, TABLE2_METRICS, "Time Steps"),
-        ("table4", "n_targets", N_TARGETS, TABLE4_METRICS, "Target Numbers"),
+    for name, key, values, metrics, head, paper in (
+        ("table3", "max_steps", MAX_STEPS, TABLE2_METRICS, "Time Steps", PAPER_TABLE3),
+        ("table4", "n_targets", N_TARGETS, TABLE4_METRICS, "Target Numbers", PAPER_TABLE4),
     ):
         t = Table(
             name,
@@ -144,6 +147,8 @@ def run_paper(
             f"(seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
             ["Algorithms", head],
             metrics,
+            paper=paper,
+            paper_keys=2,
         )
         for a in [*order, *planners]:
             for v in values:
@@ -160,12 +165,14 @@ def run_paper(
         f"Table 6. Ablation results (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
         ["Algorithms"],
         TABLE2_METRICS,
+        paper=PAPER_TABLE6,
     )
     t6s = Table(
         "table6_seeds",
         f"Table 6 over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
         ["Algorithms", "Seeds"],
         TABLE2_METRICS,
+        paper=PAPER_TABLE6,
     )
     for a in abl:
         t6.add([LABELS[a]], episode_cells(evaluation(a, first(a))))

@@ -60,20 +60,41 @@ def _fmt(mean: float, spread: float | None) -> str:
 
 
 class Table:
-    """Rows of labelled cells (mean, spread) under the paper's headings; written as ``name.md`` and ``name.csv``."""
+    """Rows of labelled cells (mean, spread) under the paper's headings; written as ``name.md`` and ``name.csv``.
 
-    def __init__(self, name: str, title: str, keys: list[str], metrics: dict[str, str], note: str = "") -> None:
+    ``paper``: the paper's figures for this table (:mod:`sb3_mets.experiments.paper_values`), by the row's first
+    ``paper_keys`` key values as strings; each cell of such a row shows the paper's value beside it, in brackets
+    (and in a ``METRIC_paper`` CSV column)."""
+
+    def __init__(
+        self,
+        name: str,
+        title: str,
+        keys: list[str],
+        metrics: dict[str, str],
+        note: str = "",
+        paper: dict[tuple[str, ...], dict[str, float]] | None = None,
+        paper_keys: int = 1,
+    ) -> None:
         self.name, self.title, self.keys, self.metrics, self.note = name, title, keys, metrics, note
+        self.paper, self.paper_keys = paper or {}, paper_keys
         self.rows: list[tuple[list[Any], dict[str, tuple[float, float | None]]]] = []
 
     def add(self, key_values: list[Any], cells: dict[str, tuple[float, float | None]]) -> None:
         self.rows.append((key_values, cells))
 
+    def paper_row(self, key_values: list[Any]) -> dict[str, float]:
+        """The paper's figures for a row (empty where the paper has no such row)."""
+        return self.paper.get(tuple(str(v) for v in key_values[: self.paper_keys]), {})
+
     def markdown(self) -> str:
         heads = [*self.keys, *self.metrics.values()]
-        lines = [f"**{self.title}**", "", "| " + " | ".join(heads) + " |", "|" + " --- |" * len(heads)]
+        title = self.title + (" (the paper's value in brackets)" if self.paper else "")
+        lines = [f"**{title}**", "", "| " + " | ".join(heads) + " |", "|" + " --- |" * len(heads)]
         for key_values, cells in self.rows:
+            paper = self.paper_row(key_values)
             values = [_fmt(*cells.get(m, (math.nan, None))) for m in self.metrics]
+            values = [v + (f" ({paper[m]:.2f})" if m in paper else "") for v, m in zip(values, self.metrics)]
             lines.append("| " + " | ".join([*map(str, key_values), *values]) + " |")
         if self.note:
             lines += ["", self.note]
@@ -82,13 +103,16 @@ class Table:
     def write(self, folder: str) -> list[str]:
         fields = [k.lower().replace(" ", "_") for k in self.keys]
         for m in self.metrics:
-            fields += [m, f"{m}_spread"]
+            fields += [m, f"{m}_spread"] + ([f"{m}_paper"] if self.paper else [])
         rows = []
         for key_values, cells in self.rows:
             row = dict(zip(fields, key_values))
+            paper = self.paper_row(key_values)
             for m in self.metrics:
                 mean, spread = cells.get(m, (math.nan, None))
                 row[m], row[f"{m}_spread"] = mean, spread
+                if self.paper:
+                    row[f"{m}_paper"] = paper.get(m)
             rows.append(row)
         md, csv_path = os.path.join(folder, f"{self.name}.md"), os.path.join(folder, f"{self.name}.csv")
         write_text(md, self.markdown())
