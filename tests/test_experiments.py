@@ -94,6 +94,22 @@ def test_a_crashed_training_is_redone(protocol, tmp_path):
     assert (copy / "tables" / "training_time.md").is_file()
 
 
+def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_path):
+    import shutil
+
+    out, _ = protocol
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy, symlinks=True)
+    os.remove(copy / "runs" / "seed_1" / "iql" / "METS-v1_1" / "done.json")  # as if still training elsewhere
+    os.remove(copy / "tables" / "table2.csv")
+    proc = _paper(copy, "--no-train")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert "not finished, left out: iql seed 1" in proc.stdout and "trained:" not in proc.stdout
+    assert not (copy / "runs" / "seed_1" / "iql" / "done.json").exists()  # nothing was trained or resumed
+    with open(copy / "tables" / "table2.csv") as f:
+        assert [r["algorithms"] for r in csv.DictReader(f)] == ["MAPPO", "lawnmower (planner)"]
+
+
 @pytest.mark.xdist_group("test_experiments_stop")  # needs no fixture: free to run beside the module's others
 def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     """SIGTERM to the protocol: the training under way saves its model, the command exits 130; run again, the

@@ -2,13 +2,14 @@
 
     python -m sb3_mets.experiments paper [--budget 6000000] [--seeds 1 2 3] [--algos ...] [--planners ...]
         [--out experiments/paper] [--episodes 20] [--eval-seed 1000] [--workers 1] [--eval-freq N]
-        [-params key:value ...]
+        [--no-train] [-params key:value ...]
 
 Trains every algorithm with every seed (``--budget`` agent-steps each: 3 per env step), tests the
 first seed's models over ``--episodes`` episodes (Table 2, Table 6) and on the generalization scenarios
 (Tables 3, 4), every seed's model for the tables over seeds, and writes ``OUT/tables/*.md|csv``,
 ``OUT/figures/*.png`` and ``OUT/report.md``. Run it again to resume: finished trainings and evaluations are
-reused. ``--workers`` trainings run at once (one torch thread each). ``-params`` goes to every training
+reused; ``--no-train`` starts none and makes the tables and figures from the finished ones (while the others
+go on elsewhere). ``--workers`` trainings run at once (one torch thread each). ``-params`` goes to every training
 (e.g. ``n_envs:2`` for a quick try). ``--ray-address auto|HOST:PORT|local`` runs every training and
 evaluation as a Ray task instead (``--ray-cpus``/``--ray-gpus`` each; failed tasks retried ``--retries``
 times; the output folder must be shared by the cluster's machines): docs/scaling.md.
@@ -45,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs per Ray task")
     p.add_argument("--ray-gpus", type=float, default=0.0, help="GPUs per Ray task")
     p.add_argument("--retries", type=int, default=2, help="retries of a failed Ray task")
+    p.add_argument(
+        "--no-train",
+        action="store_true",
+        help="start or resume no training: tables and figures from the trainings already finished",
+    )
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     return parser
 
@@ -74,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             ray_cpus=args.ray_cpus,
             ray_gpus=args.ray_gpus,
             retries=args.retries,
+            train=not args.no_train,
         )
     except CLIError as err:
         print(f"error: {err}", file=sys.stderr)

@@ -52,10 +52,12 @@ def run_paper(
     ray_cpus: float = 1.0,
     ray_gpus: float = 0.0,
     retries: int = 2,
+    train: bool = True,
 ) -> dict[str, Any]:
     """Run (or resume) the protocol into ``out``; returns {"tables", "figures", "failures"}. With
     ``ray_address`` every training and evaluation is a Ray task (``ray_cpus``/``ray_gpus`` each, retried
-    ``retries`` times)."""
+    ``retries`` times). ``train=False``: no training is started or resumed; the tables and figures are made
+    from the trainings already finished (where a protocol stands while its trainings go on elsewhere)."""
     from sb3_mets.algos import ALGOS, PLANNERS
     from sb3_mets.common.extractors import STEEExtractor
 
@@ -70,23 +72,32 @@ def run_paper(
     if not seeds or budget < 1 or episodes < 1:
         raise CLIError(f"need at least one seed, budget >= 1 and episodes >= 1 (got {seeds}, {budget}, {episodes}).")
     os.makedirs(out, exist_ok=True)
-    write_json(
-        os.path.join(out, "protocol.json"),
-        {
-            "budget": budget,
-            "seeds": seeds,
-            "algos": algos,
-            "planners": planners,
-            "episodes": episodes,
-            "eval_seed": eval_seed,
-            "params": params or [],
-        },
-    )
+    if train:  # the trainings' settings; a run without training leaves them as the trainings were started
+        write_json(
+            os.path.join(out, "protocol.json"),
+            {
+                "budget": budget,
+                "seeds": seeds,
+                "algos": algos,
+                "planners": planners,
+                "episodes": episodes,
+                "eval_seed": eval_seed,
+                "params": params or [],
+            },
+        )
     freq = eval_freq or max(budget // 10, 1)
     jobs = [TrainJob(a, s, budget, out, freq, eval_episodes, tuple(params or ())) for s in seeds for a in algos]
     report(f"{len(jobs)} trainings of {budget} agent-steps ({len(algos)} algorithms × seeds {seeds}) into {out}/runs")
     ray_kw = {"cpus": ray_cpus, "gpus": ray_gpus, "retries": retries} if ray_address else {}
-    _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
+    if train:
+        _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
+    else:
+        failures = []
+        for job in jobs:
+            if job.is_done():
+                job.link_zoo_run()
+        unfinished = [f"{j.algo} seed {j.seed}" for j in jobs if not j.is_done()]
+        report(f"no training (--no-train); not finished, left out: {', '.join(unfinished) or 'none'}")
     done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
 
     def first(algo):
