@@ -438,6 +438,11 @@ class METSExperimentManager(ExperimentManager):
                 if attempt == 4 or not racing:
                     raise
                 time.sleep(0.5 * (attempt + 1))
+        if study.trials and self.seed is not None:
+            # a worker joining a study that has trials (a resumed search, a second worker): its sampler seeded
+            # --seed + their count, not --seed, which would draw again the first worker's startup trials
+            seed, self.seed = self.seed, self.seed + len(study.trials)
+            study.sampler, self.seed = self._create_sampler(self.sampler), seed
         counted = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
         try:
             if self.max_total_trials is not None:

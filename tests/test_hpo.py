@@ -184,6 +184,17 @@ def test_two_workers_share_one_journal_study(tmp_path):
     assert f"- {best.params['n_epochs']}\n" in config.split("n_epochs")[1][:40]
 
 
+def test_a_resumed_search_draws_new_trials(tmp_path):
+    """Run again on its study, the search does not draw its first trials again (its sampler is seeded --seed plus
+    the trials the study has)."""
+    storage = str(tmp_path / "study.log")
+    for _ in range(2):
+        _search(tmp_path, storage, "resumed", "--n-trials", "1", "--sampler", "random", "--seed", "3")
+    backend = optuna.storages.journal.JournalFileBackend(storage)
+    first, second = optuna.load_study(study_name="resumed", storage=optuna.storages.JournalStorage(backend)).trials
+    assert second.params != first.params
+
+
 def _postgres_binaries():
     for folder in [os.path.dirname(shutil.which("initdb") or ""), *sorted(glob.glob("/usr/lib/postgresql/*/bin"))]:
         if folder and os.path.isfile(os.path.join(folder, "initdb")) and os.path.isfile(os.path.join(folder, "pg_ctl")):
