@@ -15,7 +15,8 @@ Python blocks load). Budgets are shrunk, the snippets are not copied:
   ``-i``, ``--resume`` or ``-optimize``) runs with :data:`TRAIN_FLAGS`; the other trainings, the protocol
   (``experiments``), the benchmarks and ``enjoy``'s GIF (minutes each) are parsed only, and so is a command on
   a ``--model`` under ``experiments/`` (a results page's command on the outputs of the run it reports, which
-  the repository does not keep).
+  the repository does not keep). The repository's ``trained_agents/`` is linked into the blocks' folder, so
+  their commands on the committed models run on them (writing nothing there).
 """
 
 from __future__ import annotations
@@ -35,7 +36,7 @@ SNIPPET_BUDGET = 256
 #: flags appended to a command that is run: the same command with a tiny budget
 RUN_FLAGS = {
     "sb3_mets.enjoy": ["--no-render", "--episodes", "1"],
-    "sb3_mets.evaluate": ["--episodes", "2"],
+    "sb3_mets.evaluate": ["--episodes", "2", "--out", "snippet_evaluation"],  # nothing written beside the model
     "sb3_mets.export": ["--check", "100"],
     "sb3_mets.demo": ["--episodes", "1"],
 }
@@ -182,6 +183,8 @@ def capped_learning(monkeypatch):
 @pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
 def test_code_blocks_run(doc, tmp_path, monkeypatch, capped_learning, one_torch_thread):
     monkeypatch.chdir(tmp_path)
+    if (ROOT / "trained_agents").is_dir():  # the committed models, which the results pages' commands fly
+        (tmp_path / "trained_agents").symlink_to(ROOT / "trained_agents", target_is_directory=True)
     namespace: dict = {"__name__": "__snippet__"}
     trained: set[str] = set()
     for language, code, line in code_blocks(doc):
