@@ -1,7 +1,8 @@
 # MAPPO: MLP critic, GCLA off (SPEC §5). RL Zoo format: env-id keys, with a default.
 # Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
 # rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
-# 4 minibatches per rollout (measured: learns on METS-v0 within 200,000 env steps; docs/RESULTS.md).
+# 4 minibatches per rollout. The MAPPO study on METS-v1 (studies/mappo_v1.log: two trials at 600,000
+# agent-steps, the best 100.8) does not beat these values (100.3 over seeds 1-3; docs/RESULTS.md).
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy
