@@ -13,14 +13,13 @@ import torch as th
 from torch import nn
 
 from sb3_mets.common.mlp import mlp
+from sb3_mets.envs.layout import ObservationLayout
 
 __all__ = ["LSFVConvActorNet", "lsfv_window"]
 
 
 def lsfv_window(config) -> tuple[int, int]:
     """(start, side) of the LSFV window in a METS env's flat observation (``ObservationLayout``)."""
-    from sb3_mets.envs.layout import ObservationLayout
-
     part = ObservationLayout.of(config).slices()["lsfv"]
     return part.start, int(config.lsfv_size)
 

@@ -92,11 +92,12 @@ def run_paper(
     if train:
         _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
     else:
-        failures = []
+        failures, unfinished = [], []
         for job in jobs:
             if job.is_done():
                 job.link_zoo_run()
-        unfinished = [f"{j.algo} seed {j.seed}" for j in jobs if not j.is_done()]
+            else:
+                unfinished.append(f"{job.algo} seed {job.seed}")
         report(f"no training (--no-train); not finished, left out: {', '.join(unfinished) or 'none'}")
     done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
 

@@ -4,10 +4,13 @@ their own cells. Rows are named as :data:`~sb3_mets.experiments.tables.LABELS` n
 
 from __future__ import annotations
 
+from sb3_mets.experiments.tables import TABLE2_METRICS, TABLE4_METRICS
+
 __all__ = ["PAPER_TABLE2", "PAPER_TABLE3", "PAPER_TABLE4", "PAPER_TABLE6"]
 
-_T2 = ("episode_reward", "coverage_rate", "collisions", "first_searches", "searches_again")
-_T4 = ("episode_reward", "coverage_rate", "repeat_ratio", "first_searches", "searches_again")
+#: the paper's columns: the tables' metrics without the escapes, which are ours
+_T2 = tuple(m for m in TABLE2_METRICS if m != "escapes")
+_T4 = tuple(m for m in TABLE4_METRICS if m != "escapes")
 
 
 def _rows(metrics: tuple[str, ...], rows: dict[tuple[str, ...], tuple[float, ...]]) -> dict[tuple[str, ...], dict[str, float]]:

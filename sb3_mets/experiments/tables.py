@@ -93,8 +93,9 @@ class Table:
         lines = [f"**{title}**", "", "| " + " | ".join(heads) + " |", "|" + " --- |" * len(heads)]
         for key_values, cells in self.rows:
             paper = self.paper_row(key_values)
-            values = [_fmt(*cells.get(m, (math.nan, None))) for m in self.metrics]
-            values = [v + (f" ({paper[m]:.2f})" if m in paper else "") for v, m in zip(values, self.metrics)]
+            values = [
+                _fmt(*cells.get(m, (math.nan, None))) + (f" ({paper[m]:.2f})" if m in paper else "") for m in self.metrics
+            ]
             lines.append("| " + " | ".join([*map(str, key_values), *values]) + " |")
         if self.note:
             lines += ["", self.note]
