@@ -176,13 +176,15 @@ def _print_row(row: dict[str, Any]) -> None:
     )
 
 
-def _zoo_hyperparams(algo: str) -> dict[str, Any]:
+def _zoo_hyperparams(algo: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The algorithm's METS-v1 zoo config, ``overrides`` (``-params``) over it, as ``train`` reads them."""
     import yaml
 
     from sb3_mets.exp_manager import default_config_path
 
     with open(default_config_path(algo)) as f:
         hp = dict(yaml.safe_load(f)["METS-v1"])
+    hp.update(overrides or {})
     for key in ("n_timesteps",):
         hp.pop(key, None)
     if isinstance(hp.get("policy_kwargs"), str):  # the Zoo's convention for policy_kwargs strings, read as the CLI does
@@ -191,14 +193,19 @@ def _zoo_hyperparams(algo: str) -> dict[str, Any]:
 
 
 def bench_train(
-    algo: str, repeats: int, rollouts: int = 2, vec_env: str = "native", parts: list | None = None
+    algo: str,
+    repeats: int,
+    rollouts: int = 2,
+    vec_env: str = "native",
+    parts: list | None = None,
+    hyperparams: dict[str, Any] | None = None,
 ) -> tuple[float, list[float]]:
     """Agent-steps/s of ``learn()`` with the default zoo config: ``rollouts`` rollouts per repeat (on-policy), or
     as many agent-steps of learning after a short warm-up that fills the replay (off-policy: the random
     warm-up steps of ``learning_starts`` are not timed). ``parts``, when given, receives per timed run
     ``(seconds, seconds in the VecEnv's step)``: what the env costs against the learner. One untimed run
-    first warms up."""
-    runs = _alternating_train_runs(algo, repeats, rollouts, (vec_env,))[vec_env]
+    first warms up. ``hyperparams`` go over the zoo config."""
+    runs = _alternating_train_runs(algo, repeats, rollouts, (vec_env,), hyperparams)[vec_env]
     if parts is not None:
         parts.extend((seconds, env_seconds) for _, seconds, env_seconds in runs)
     rates = [run[0] for run in runs]
@@ -206,25 +213,27 @@ def bench_train(
 
 
 def _alternating_train_runs(
-    algo: str, repeats: int, rollouts: int, kinds: tuple[str, ...]
+    algo: str, repeats: int, rollouts: int, kinds: tuple[str, ...], hyperparams: dict[str, Any] | None = None
 ) -> dict[str, list[tuple[float, float, float]]]:
     """``_train_run`` for each VecEnv kind in turn: a warm-up run of each (untimed), then ``repeats`` rounds of
     one run of each, so that a drift of the machine's speed touches every kind alike."""
     runs: dict[str, list[tuple[float, float, float]]] = {kind: [] for kind in kinds}
     for r in range(repeats + 1):
         for kind in kinds:
-            run = _train_run(algo, r, rollouts, kind)
+            run = _train_run(algo, r, rollouts, kind, hyperparams)
             if r:
                 runs[kind].append(run)
     return runs
 
 
-def _train_run(algo: str, seed: int, rollouts: int, vec_env: str) -> tuple[float, float, float]:
+def _train_run(
+    algo: str, seed: int, rollouts: int, vec_env: str, hyperparams: dict[str, Any] | None = None
+) -> tuple[float, float, float]:
     """One timed ``learn()`` (see ``bench_train``): (agent-steps/s, seconds, seconds in the VecEnv's step)."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import make_vec_env
 
-    hp = _zoo_hyperparams(algo)
+    hp = _zoo_hyperparams(algo, hyperparams)
     n_envs = hp.pop("n_envs", 1)
     env_kwargs = {**(hp.pop("env_kwargs", None) or {}), **{k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}}
     policy = hp.pop("policy")
@@ -261,15 +270,18 @@ def _time_env_steps(venv) -> list[float]:
     return spent
 
 
-def run_train_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("mappo", "ets_mappo")) -> list[dict]:
+def run_train_benchmarks(
+    env_kwargs: dict, seconds: float, repeats: int, algos=("mappo", "ets_mappo"), hyperparams: dict | None = None
+) -> list[dict]:
     """Each algorithm with the SuperSuit and the native VecEnv, their runs alternating (a warm-up run of each,
     then one timed run of each per repeat), so that a drift of the machine's speed during the benchmark
-    touches both alike; the ratio is also given per pair of neighbouring runs."""
+    touches both alike; the ratio is also given per pair of neighbouring runs. ``hyperparams`` (``-params``)
+    go over each zoo config."""
     rows = []
     kinds = ("supersuit", "native")
     for algo in algos:
-        runs = _alternating_train_runs(algo, repeats, 2, kinds)
-        copies = _zoo_hyperparams(algo).get("n_envs", 1)
+        runs = _alternating_train_runs(algo, repeats, 2, kinds, hyperparams)
+        copies = _zoo_hyperparams(algo, hyperparams).get("n_envs", 1)
         for kind in kinds:
             rates = [run[0] for run in runs[kind]]
             total, env = (statistics.median(run[i] for run in runs[kind]) for i in (1, 2))
@@ -426,6 +438,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--episodes", type=int, default=10_000, help="soak: episodes to run")
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
+    parser.add_argument(
+        "-params",
+        "--hyperparams",
+        nargs="+",
+        action=StoreDict,
+        default={},
+        help="train: hyperparameters over each zoo config, key:value (as train's -params), e.g. critic_epochs:2",
+    )
     return parser
 
 
@@ -445,6 +465,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"machine: {info['cpu_count']} cores ({info['processor']})")
     print("versions: " + ", ".join(f"{k} {v}" for k, v in info.items() if k not in ("cpu_count", "processor")))
     print(f"scenario: METS-v1 {args.env_kwargs or '(defaults)'}; median of {args.repeats} runs\n")
+    if args.hyperparams:
+        print(f"hyperparameters over the zoo configs: {args.hyperparams}")
     rows: list[dict[str, Any]] = []
     pins = {}
     for name, bench in BENCHMARKS.items():
@@ -455,8 +477,9 @@ def main(argv: list[str] | None = None) -> int:
             pins[name] = _pin(cores)
             torch.set_num_threads(cores)
             print(f"[{name}] {pins[name]}, {cores} torch thread(s)")
-            if name == "train" and args.algo:
-                rows += run_train_benchmarks(args.env_kwargs, args.seconds, args.repeats, tuple(args.algo))
+            if name == "train" and (args.algo or args.hyperparams):
+                algos = tuple(args.algo or ("mappo", "ets_mappo"))
+                rows += run_train_benchmarks(args.env_kwargs, args.seconds, args.repeats, algos, args.hyperparams)
             elif name == "soak":
                 rows += run_soak_benchmarks(args.env_kwargs, args.seconds, args.repeats, args.episodes)
             else:

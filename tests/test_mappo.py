@@ -191,6 +191,29 @@ def test_short_learn_each_variant(name, tmp_path):
     assert type(loaded) is cls and type(loaded.policy.critic_extractor) is type(model.policy.critic_extractor)
 
 
+def test_critic_epochs_limit_the_critic_steps_and_leave_the_actor_alone(monkeypatch):
+    """critic_epochs 1 of 3: a critic step per minibatch in the first pass only; the actor's updates (on the
+    rollout's advantages) are those of the run with a critic step in every pass, to the bit."""
+    steps = []
+    critic_step = ETSMAPPO._critic_step
+    monkeypatch.setattr(ETSMAPPO, "_critic_step", lambda self, *a: steps.append(self.critic_epochs) or critic_step(self, *a))
+
+    def one_rollout(critic_epochs):
+        model = ETSMAPPO(
+            "MAPPOPolicy", _venv(gcla=True, seed=3), seed=3, n_steps=20, batch_size=60, n_epochs=3, critic_epochs=critic_epochs
+        )
+        model.learn(120)  # one rollout (20 steps x 6 slots), one train()
+        return model
+
+    full, one = one_rollout(None), one_rollout(1)
+    assert full.critic_epochs == 3 and steps.count(3) == 3 * 2 and steps.count(1) == 2  # 2 minibatches per pass
+    for a, b in zip(full.policy.actor_parameters, one.policy.actor_parameters):
+        assert th.equal(a, b)
+    assert any(not th.equal(a, b) for a, b in zip(full.policy.critic_parameters, one.policy.critic_parameters))
+    with pytest.raises(ValueError, match=r"critic_epochs=4 must be between 1 and n_epochs=3"):
+        ETSMAPPO("MAPPOPolicy", _venv(gcla=True), n_steps=20, n_epochs=3, critic_epochs=4)
+
+
 def test_same_seed_same_training():
     def run():
         model = ETSMAPPO("MAPPOPolicy", _venv(gcla=True, seed=4), seed=4, **SMALL)

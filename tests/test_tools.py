@@ -96,17 +96,20 @@ def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatc
 
     calls = []
 
-    def fake_run(algo, seed, rollouts, kind):
+    def fake_run(algo, seed, rollouts, kind, hyperparams=None):
+        assert hyperparams == {"critic_epochs": 2}  # -params reach every run
         calls.append((seed, kind))
         rate = (2000.0 if kind == "native" else 1000.0) * (1 + seed)  # the machine speeds up over time
         return rate, 9600 / rate, 0.1
 
     monkeypatch.setattr(bench, "_train_run", fake_run)
-    rows = bench.run_train_benchmarks({}, 1.0, 3, algos=("mappo",))
+    rows = bench.run_train_benchmarks({}, 1.0, 3, algos=("mappo",), hyperparams={"critic_epochs": 2})
     assert calls == [(r, kind) for r in range(4) for kind in ("supersuit", "native")]  # warm-ups first
     ss, nat = rows
     assert ss["repeats"] == [2000.0, 3000.0, 4000.0] and nat["speedup_pairs"] == [2.0, 2.0, 2.0]
     assert "per pair of neighbouring runs: median 2.00x, 2.00-2.00x" in capsys.readouterr().out
+    hp = bench._zoo_hyperparams("ets_mappo", {"critic_epochs": 2, "n_envs": 4})  # -params over the zoo config
+    assert hp["critic_epochs"] == 2 and hp["n_envs"] == 4 and hp["n_epochs"] == 5 and "n_timesteps" not in hp
 
 
 def test_benchmark_rejects_unknown_algo():
@@ -154,3 +157,12 @@ def test_policy_kwargs_strings_are_read_without_eval():
     for text in ("dict(net_arch=__import__('os').getcwd())", "[1, 2]", "dict(**x)"):
         with pytest.raises(CLIError, match="policy_kwargs"):
             parse_policy_kwargs(text)
+
+
+def test_key_value_items_keep_a_dict_string_whose_colons_are_not_yaml():
+    from sb3_mets.common.cli import parse_env_kwargs, parse_policy_kwargs
+
+    text = "dict(net_arch=[64, 64], critic_extractor_kwargs={'pool': 1})"
+    items = parse_env_kwargs([f"policy_kwargs:{text}", "gcla:True", "grid:[30, 30]", "sched:lin_5e-4", "m:{a: 1}"])
+    assert items == {"policy_kwargs": text, "gcla": True, "grid": [30, 30], "sched": "lin_5e-4", "m": {"a": 1}}
+    assert parse_policy_kwargs(items["policy_kwargs"]) == {"net_arch": [64, 64], "critic_extractor_kwargs": {"pool": 1}}

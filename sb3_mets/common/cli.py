@@ -33,9 +33,13 @@ def _parse_value(text: str) -> Any:
     except (ValueError, SyntaxError):
         pass
     try:
-        return yaml.safe_load(text)
+        value = yaml.safe_load(text)
     except yaml.YAMLError as err:
         raise CLIError(f"cannot read the value {text!r}: {err}") from err
+    if isinstance(value, (dict, list)) and not text.lstrip().startswith(("{", "[")):
+        # a ": " inside the text (``dict(extractor={'pool': 1})``) is no YAML mapping: the string, for the key's reader
+        return text
+    return value
 
 
 def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:

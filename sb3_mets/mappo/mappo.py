@@ -93,6 +93,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     :param n_steps: steps per env slot per rollout (a multiple of ``chunk_length``)
     :param batch_size: minibatch size in agent-steps (None: the whole rollout, official MAPPO's one minibatch)
     :param n_epochs: passes over each rollout
+    :param critic_epochs: of these passes, how many (the first) also take a critic step per minibatch (None: all
+        of them). The STEE critic's ConvLSTM is most of ETS-MAPPO's training cost, so fewer critic passes train
+        it faster (HARL's ``critic_epoch``; docs/PERFORMANCE.md)
     :param gamma: discount (Table 1: 0.99)
     :param gae_lambda: GAE λ
     :param clip_range: PPO ratio clip ε
@@ -131,6 +134,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         n_steps: int = 200,
         batch_size: int | None = None,
         n_epochs: int = 5,
+        critic_epochs: int | None = None,
         gamma: float = 0.99,
         gae_lambda: float = 0.95,
         clip_range: float | Schedule = 0.2,
@@ -181,6 +185,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self.critic_learning_rate = learning_rate if critic_learning_rate is None else critic_learning_rate
         self.batch_size = batch_size
         self.n_epochs = n_epochs
+        self.critic_epochs = n_epochs if critic_epochs is None else critic_epochs
         self.clip_range = clip_range
         self.clip_range_vf = clip_range_vf
         self.huber_delta = huber_delta
@@ -202,6 +207,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             problems.append(f"batch_size={self.batch_size} must be >= 1 or None")
         if self.n_epochs < 1:
             problems.append(f"n_epochs={self.n_epochs} must be >= 1")
+        if not 1 <= self.critic_epochs <= self.n_epochs:
+            problems.append(f"critic_epochs={self.critic_epochs} must be between 1 and n_epochs={self.n_epochs}")
         if problems:
             raise ValueError(f"{type(self).__name__}: " + "; ".join(problems) + ".")
         if self.env is not None:
@@ -413,8 +420,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
 
     # ------------------------------------------------------------------ training
     def train(self) -> None:
-        """``n_epochs`` passes over the rollout in minibatches, each an actor step (Eq. 17) and a critic step
-        (Eq. 20), on advantages normalized over the whole rollout; a ``target_kl`` ends training early."""
+        """``n_epochs`` passes over the rollout in minibatches, each an actor step (Eq. 17) and, in the first
+        ``critic_epochs`` passes, a critic step (Eq. 20), on advantages normalized over the whole rollout; a
+        ``target_kl`` ends training early."""
         self.policy.set_training_mode(True)
         progress = self._current_progress_remaining
         self._update_learning_rates()
@@ -435,7 +443,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
                     if self.verbose >= 1:
                         print(f"Early stopping at epoch {epoch} because of reaching max kl: {actor_logs['approx_kl']:.2f}")
                     break
-                logs["value"].append(self._critic_step(batch, clip_range_vf))
+                if epoch < self.critic_epochs:
+                    logs["value"].append(self._critic_step(batch, clip_range_vf))
                 for key in ("policy", "entropy", "clip_fraction"):
                     logs[key].append(actor_logs[key])
             self._n_updates += 1
