@@ -193,7 +193,7 @@ def test_short_learn_each_variant(name, tmp_path):
 
 def test_critic_epochs_limit_the_critic_steps_and_leave_the_actor_alone(monkeypatch):
     """critic_epochs 1 of 3: a critic step per minibatch in the first pass only; the actor's updates (on the
-    rollout's advantages) are those of the run with a critic step in every pass, to the bit."""
+    rollout's advantages) are those of the run with a critic step in every pass, to the bit. 7 of 3: every pass."""
     steps = []
     critic_step = ETSMAPPO._critic_step
     monkeypatch.setattr(ETSMAPPO, "_critic_step", lambda self, *a: steps.append(self.critic_epochs) or critic_step(self, *a))
@@ -205,13 +205,15 @@ def test_critic_epochs_limit_the_critic_steps_and_leave_the_actor_alone(monkeypa
         model.learn(120)  # one rollout (20 steps x 6 slots), one train()
         return model
 
-    full, one = one_rollout(None), one_rollout(1)
+    full, one, more = one_rollout(None), one_rollout(1), one_rollout(7)
     assert full.critic_epochs == 3 and steps.count(3) == 3 * 2 and steps.count(1) == 2  # 2 minibatches per pass
+    assert steps.count(7) == 3 * 2  # more than n_epochs: every pass, the same training as None
+    assert all(th.equal(a, b) for a, b in zip(full.policy.parameters(), more.policy.parameters()))
     for a, b in zip(full.policy.actor_parameters, one.policy.actor_parameters):
         assert th.equal(a, b)
     assert any(not th.equal(a, b) for a, b in zip(full.policy.critic_parameters, one.policy.critic_parameters))
-    with pytest.raises(ValueError, match=r"critic_epochs=4 must be between 1 and n_epochs=3"):
-        ETSMAPPO("MAPPOPolicy", _venv(gcla=True), n_steps=20, n_epochs=3, critic_epochs=4)
+    with pytest.raises(ValueError, match=r"critic_epochs=0 must be >= 1 or None"):
+        ETSMAPPO("MAPPOPolicy", _venv(gcla=True), n_steps=20, n_epochs=3, critic_epochs=0)
 
 
 def test_same_seed_same_training():

@@ -2,7 +2,8 @@
 # Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
 # rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
 # 4 minibatches per rollout. On METS-v1 at 600,000 agent-steps neither the MAPPO study's best trial nor the
-# IPPO studies' best PPO values learn better (docs/RESULTS.md, "Tuning ETS-MAPPO"); GCLA's ascent_steps is tuned.
+# IPPO studies' best PPO values learn better (docs/RESULTS.md, "Tuning ETS-MAPPO"); GCLA's ascent_steps and
+# the critic's passes (critic_epochs) are tuned.
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy
@@ -10,6 +11,9 @@ default: &default
   n_steps: 200             # per slot and rollout: 4 episodes of 50 steps
   batch_size: 1200         # agent-steps per minibatch (4 per rollout)
   n_epochs: 5
+  critic_epochs: 2         # the critic steps in the first 2 passes only: the STEE critic is most of the
+                           # cost; ETS-MAPPO on METS-v1 learns as well or better at twice the speed
+                           # (docs/RESULTS.md, "Fewer critic passes")
   learning_rate: !!float 5e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99

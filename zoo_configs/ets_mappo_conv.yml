@@ -8,6 +8,9 @@ default: &default
   n_steps: 200             # per slot and rollout: 4 episodes of 50 steps
   batch_size: 1200         # agent-steps per minibatch (4 per rollout)
   n_epochs: 5
+  critic_epochs: 2         # the critic steps in the first 2 passes only: the STEE critic is most of the
+                           # cost; ETS-MAPPO on METS-v1 learns as well or better at twice the speed
+                           # (docs/RESULTS.md, "Fewer critic passes")
   learning_rate: !!float 5e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99

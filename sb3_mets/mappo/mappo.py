@@ -93,9 +93,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     :param n_steps: steps per env slot per rollout (a multiple of ``chunk_length``)
     :param batch_size: minibatch size in agent-steps (None: the whole rollout, official MAPPO's one minibatch)
     :param n_epochs: passes over each rollout
-    :param critic_epochs: of these passes, how many (the first) also take a critic step per minibatch (None: all
-        of them). The STEE critic's ConvLSTM is most of ETS-MAPPO's training cost, so fewer critic passes train
-        it faster (HARL's ``critic_epoch``; docs/PERFORMANCE.md)
+    :param critic_epochs: of these passes, how many (the first) also take a critic step per minibatch (None, or
+        more than ``n_epochs``: all of them). The STEE critic's ConvLSTM is most of ETS-MAPPO's training cost, so
+        fewer critic passes train it faster (HARL's ``critic_epoch``; docs/PERFORMANCE.md)
     :param gamma: discount (Table 1: 0.99)
     :param gae_lambda: GAE λ
     :param clip_range: PPO ratio clip ε
@@ -207,8 +207,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             problems.append(f"batch_size={self.batch_size} must be >= 1 or None")
         if self.n_epochs < 1:
             problems.append(f"n_epochs={self.n_epochs} must be >= 1")
-        if not 1 <= self.critic_epochs <= self.n_epochs:
-            problems.append(f"critic_epochs={self.critic_epochs} must be between 1 and n_epochs={self.n_epochs}")
+        if self.critic_epochs < 1:
+            problems.append(f"critic_epochs={self.critic_epochs} must be >= 1 or None")
         if problems:
             raise ValueError(f"{type(self).__name__}: " + "; ".join(problems) + ".")
         if self.env is not None:
