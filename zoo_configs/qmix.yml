@@ -1,6 +1,8 @@
 # QMIX (SPEC §5): shared agent Q-network (hidden 64), monotonic mixer with hypernetworks on the global state,
 # double Q, target networks, ε-greedy annealing, replay. RL Zoo format: env-id keys, with a default.
 # Budgets count agent-steps (3 per env step); buffer_size and batch_size count joint (team) transitions.
+# On METS-v1 the Optuna study's best trial (studies/qmix_v1.log) tests as these values do over seeds 1-3 at
+# 600,000 agent-steps (117.5 against 117.0 reward; docs/algorithms.md, "Tuning the baselines"): they stay.
 default: &default
   n_timesteps: !!float 6e6       # 2,000,000 env steps (Table 1)
   policy: QMIXPolicy

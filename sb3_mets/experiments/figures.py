@@ -89,7 +89,10 @@ def plot_curves(
         ax.set_title(title)
         ax.set_xlabel("env steps (agent-steps / 3 UAVs)")
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, title=BAND, title_fontsize=8)
+        if ax.lines:
+            ax.legend(fontsize=8, title=BAND, title_fontsize=8)
+        else:  # no run logged this metric
+            ax.text(0.5, 0.5, "no data", ha="center", va="center", transform=ax.transAxes)
     for ax in list(axes.flat)[len(metrics) :]:
         ax.set_visible(False)
     return _save(fig, path)

@@ -7,6 +7,8 @@
     - 0.2
   - - clip_range_vf
     - 0.2
+  - - critic_epochs
+    - 2
   - - critic_learning_rate
     - 0.0005
   - - ent_coef
