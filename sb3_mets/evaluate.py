@@ -45,7 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--collisions",
         action="store_true",
         help="also sort each episode's collisions by what the UAV knew and did (avoidable: it ended on a cell it "
-        "knew to be within d_safe of an obstacle; entered, stayed, moved on; on the obstacle or beside it)",
+        "knew to be within d_safe of an obstacle; entered, stayed, moved on; on the obstacle or beside it) and, "
+        "for a learner with move probabilities, how sure it was of those moves",
     )
     return parser
 
@@ -85,7 +86,16 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("\n".join(report_lines(results, episodes=False, ci=True)))
     if breakdown is not None:
-        print("collisions per episode, by kind: " + ", ".join(f"{k} {v:.2f}" for k, v in breakdown.items()))
+        from sb3_mets.common.collisions import BREAKDOWN_KEYS, CONFIDENCE_KEYS
+
+        print("collisions per episode, by kind: " + ", ".join(f"{k} {breakdown[k]:.2f}" for k in BREAKDOWN_KEYS))
+        if any(k in breakdown for k in CONFIDENCE_KEYS):
+            print(
+                "the policy's move probabilities: "
+                + ", ".join(f"{k} {breakdown[k]:.3f}" for k in CONFIDENCE_KEYS if k in breakdown)
+                + " (move_prob: of the move taken at an avoidable collision; unsafe_mass: on the moves the masks "
+                "forbid, per UAV-step)"
+            )
     print("wrote " + ", ".join(paths))
     return 0
 

@@ -3,6 +3,7 @@ equal to the env's own metric, and avoidable only where the UAV knew the obstacl
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from sb3_mets.common.collisions import collision_breakdown, fly_counting_collisions
@@ -45,3 +46,32 @@ def test_bad_episodes():
     policy, kwargs = load_policy("lawnmower", None, {})
     with pytest.raises(ValueError, match="episodes=0 is invalid"):
         collision_breakdown(policy, kwargs, 0, seed=0)
+
+
+@pytest.mark.parametrize("algo, policy", [("mappo", "MAPPOPolicy"), ("ippo", "MlpPolicy")])
+def test_a_learners_breakdown_says_how_sure_it_was(algo, policy):
+    """An untrained actor is close to uniform: the move taken at an avoidable collision had about 1/9, and the mass
+    on the masked moves is about their share, counted here from the env's masks before each step."""
+    from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
+    from sb3_mets.common.runs import pettingzoo_flight
+    from sb3_mets.envs import mets_v1
+    from sb3_mets.envs.vec_env import make_vec_env
+
+    kwargs = {**ALGO_ENV_KWARGS[algo], "agent_id": algo == "ippo"}
+    model = ALGOS[algo](policy, make_vec_env(1, seed=0, **kwargs), seed=0, n_steps=50, batch_size=50)
+    _, counts = fly_counting_collisions(model, kwargs, 2, seed=1000)
+    assert counts["avoidable"] > 0 and counts["move_prob"] == pytest.approx(1 / 9, abs=0.02)
+    env, shares = mets_v1.parallel_env(**kwargs), []
+    for episode in range(2):
+        masks = None
+        for step in pettingzoo_flight(model, env, 1000 + episode):
+            if step is not None:
+                shares += list((~masks).sum(axis=1) / 9)
+            masks = env.action_masks()
+    assert counts["unsafe_mass"] == pytest.approx(np.mean(shares), abs=0.01) and counts["unsafe_mass"] > 0
+
+
+def test_a_planner_has_no_move_probabilities():
+    policy, kwargs = load_policy("greedy_entropy", None, {})
+    _, counts = fly_counting_collisions(policy, kwargs, 1, seed=1000)
+    assert "move_prob" not in counts and "unsafe_mass" not in counts

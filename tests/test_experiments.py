@@ -14,7 +14,7 @@ import pytest
 #: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
 pytestmark = pytest.mark.xdist_group("test_experiments")
 
-TABLES = ["table2", "table2_seeds", "table3", "table4", "table5", "table6", "table6_seeds"]
+TABLES = ["table2", "table2_seeds", "table3", "table3_seeds", "table4", "table4_seeds", "table5", "table6", "table6_seeds"]
 FIGURES = ["fig8_reward", "fig9_metrics", "fig10_snapshots", "fig11_decision_time", "fig12_ablation_reward"]
 ARGS = ["--budget", "600", "--seeds", "1", "--algos", "mappo", "iql", "--episodes", "2", "--eval-freq", "300"]
 ARGS += ["--eval-episodes", "1", "--latency-calls", "5", "--planners", "lawnmower", "-params", "n_envs:2"]
@@ -58,8 +58,16 @@ def test_every_table_and_figure(protocol):
         json.load(open(out / "eval" / f"mappo_seed1_max_steps{m}.json"))["summary"]["length"]["mean"] for m in (60, 100)
     ]
     assert lengths == [60, 100]  # the generalization episodes really are longer
+    with open(out / "tables" / "table3_seeds.csv") as f:  # over the seeds (here one): each seed's evaluation
+        t3s = {r["time_steps"]: r for r in csv.DictReader(f) if r["algorithms"] == "MAPPO"}
+    assert list(t3s) == ["50", "60", "80", "100"] and t3s["100"]["seeds"] == "1"
+    with open(out / "eval" / "mappo_seed1_max_steps100.json") as f:
+        reward = json.load(f)["summary"]["episode_reward"]["mean"]
+    assert float(t3s["100"]["episode_reward"]) == pytest.approx(reward) and t3s["100"]["episode_reward_paper"] == ""
     with open(out / "tables" / "table4.csv") as f:
         assert [int(r["target_numbers"]) for r in csv.DictReader(f) if r["algorithms"] == "IQL"] == [5, 10, 15]
+    with open(out / "tables" / "table4_seeds.csv") as f:
+        assert [r["algorithms"] for r in csv.DictReader(f)] == ["IQL"] * 3 + ["MAPPO"] * 3  # no planner rows
     assert "MAPPO | × | ×" in (out / "tables" / "table5.md").read_text()
     report = (out / "report.md").read_text()
     assert "Table 2" in report and "Every training also had `-params n_envs:2`" in report  # the rows' non-zoo values

@@ -12,7 +12,7 @@ import pytest
 
 pytest.importorskip("ray", reason="ray is not installed (the tests extra installs it: pip install 'sb3_mets[ray]')")
 
-TABLES = ["table2", "table2_seeds", "table3", "table4", "table5", "table6", "table6_seeds"]
+TABLES = ["table2", "table2_seeds", "table3", "table3_seeds", "table4", "table4_seeds", "table5", "table6", "table6_seeds"]
 
 
 def _trainings_of(out: str) -> list[int]:

@@ -199,21 +199,21 @@ def _batch(obs: dict, agents: list[str]):
 
 def pettingzoo_flight(policy: Any, env: Any, seed: int, deterministic: bool = True):
     """Fly one episode of the PettingZoo env ``env`` (reset with ``seed``) with ``policy``, yielding after the reset
-    (None) and after each step (the UAVs' actions, (n_uavs,)): the caller reads the env between steps. A recurrent
-    policy carries its state; one that takes action masks (:func:`wants_action_masks`) gets the env's."""
+    (None) and after each step (the UAVs' actions, (n_uavs,), and the observation batch they were chosen on): the
+    caller reads the env between steps. A recurrent policy carries its state; one that takes action masks
+    (:func:`wants_action_masks`) gets the env's."""
     obs, _ = env.reset(seed=seed)
     agents = list(env.possible_agents)
     masked, state, starts = wants_action_masks(policy), None, np.ones(len(agents), dtype=bool)
     yield None
     while env.agents:
         masks = {"action_masks": env.action_masks()} if masked else {}
-        actions, state = policy.predict(
-            _batch(obs, agents), state=state, episode_start=starts, deterministic=deterministic, **masks
-        )
+        batch = _batch(obs, agents)
+        actions, state = policy.predict(batch, state=state, episode_start=starts, deterministic=deterministic, **masks)
         actions = np.asarray(actions).reshape(-1)
         starts = np.zeros(len(agents), dtype=bool)
         obs, _, _, _, _ = env.step(dict(zip(agents, actions.tolist())))
-        yield actions
+        yield actions, batch
 
 
 def record_flight(

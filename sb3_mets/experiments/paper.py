@@ -1,9 +1,11 @@
 """The paper's protocol (SPEC §6) as one run: trainings, evaluations, Tables 2–6, Figures 8–12, a report.
 
-Every algorithm is trained with every seed (``TrainJob``: finished trainings are reused); the first seed's
-models are tested over ``episodes`` episodes (Table 2, the ablation Table 6) and on the generalization
-scenarios (Table 3: max_steps 50/60/80/100; Table 4: n_targets 5/10/15); every seed's model is tested too,
-for the tables over seeds (mean ± 95% confidence half-width, Student t). The planners are extra rows.
+Every algorithm is trained with every seed (``TrainJob``: finished trainings are reused); every seed's model
+is tested over ``episodes`` episodes on the default scenario (Table 2, the ablation Table 6) and on the
+generalization scenarios (Table 3: max_steps 50/60/80/100; Table 4: n_targets 5/10/15). Each table comes
+twice: the first seed's models (mean ± std over the episodes, as the paper reports one model) and
+``*_seeds`` over seeds (mean of the per-seed means ± 95% confidence half-width, Student t). The planners are
+extra rows of the first.
 Evaluations are cached (``out/eval/*.json``), so a resumed run only computes what is missing.
 """
 
@@ -112,7 +114,7 @@ def run_paper(
     # every evaluation the tables need, run first (in parallel on Ray), then read back from their files
     wanted = [eval_job(a, j) for a in learned for j in done[a]] + [eval_job(p, None) for p in planners]
     for key, values in (("max_steps", MAX_STEPS), ("n_targets", N_TARGETS)):
-        wanted += [eval_job(a, first(a), {key: v}) for a in learned for v in values]
+        wanted += [eval_job(a, j, {key: v}) for a in learned for j in done[a] for v in values]
         wanted += [eval_job(p, None, {key: v}) for p in planners for v in values]
     report(f"evaluating: {len(wanted)} evaluations of {episodes} episodes from seed {eval_seed}")
     _, eval_failures = run_jobs(wanted, 1, ray_address, lambda line: None, **ray_kw)
@@ -148,16 +150,24 @@ def run_paper(
     for p in planners:
         t2.add([LABELS[p]], episode_cells(evaluation(p, None)))
     tables += [t2, t2s]
-    # Tables 3 and 4: generalization
+    # Tables 3 and 4: generalization, the seed-1 models (planners as extra rows) and every seed's
     for name, key, values, metrics, head, paper in (
         ("table3", "max_steps", MAX_STEPS, TABLE2_METRICS, "Time Steps", PAPER_TABLE3),
         ("table4", "n_targets", N_TARGETS, TABLE4_METRICS, "Target Numbers", PAPER_TABLE4),
     ):
+        title = f"{'Table 3' if name == 'table3' else 'Table 4'}. Changing {key} at test time"
         t = Table(
             name,
-            f"{'Table 3' if name == 'table3' else 'Table 4'}. Changing {key} at test time "
-            f"(seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
+            f"{title} (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
             ["Algorithms", head],
+            metrics,
+            paper=paper,
+            paper_keys=2,
+        )
+        ts = Table(
+            f"{name}_seeds",
+            f"{title}, over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
+            ["Algorithms", head, "Seeds"],
             metrics,
             paper=paper,
             paper_keys=2,
@@ -165,7 +175,11 @@ def run_paper(
         for a in [*order, *planners]:
             for v in values:
                 t.add([LABELS[a], v], episode_cells(evaluation(a, first(a) if a in ALGOS else None, {key: v})))
-        tables.append(t)
+        for a in order:
+            for v in values:
+                per_seed = [e for e in (evaluation(a, j, {key: v}) for j in done[a]) if e is not None]
+                ts.add([LABELS[a], v, len(per_seed)], seed_cells(per_seed))
+        tables += [t, ts]
     # Tables 5 and 6: the ablation
     abl = [a for a in ABLATION_ALGOS if a in learned]
     t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
