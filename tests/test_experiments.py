@@ -69,6 +69,12 @@ def test_every_table_and_figure(protocol):
     with open(out / "tables" / "table4_seeds.csv") as f:
         assert [r["algorithms"] for r in csv.DictReader(f)] == ["IQL"] * 3 + ["MAPPO"] * 3  # no planner rows
     assert "MAPPO | × | ×" in (out / "tables" / "table5.md").read_text()
+    runs = json.loads((out / "protocol_runs.json").read_text())  # the training phase's own wall time
+    assert len(runs) == 1 and runs[0]["workers"] == 1 and runs[0]["seconds"] > 0
+    with open(out / "tables" / "training_time.csv") as f:
+        times = {r["algorithms"]: r for r in csv.DictReader(f)}
+    assert float(times["the protocol's wall time"]["minutes"]) == pytest.approx(runs[0]["seconds"] / 60)
+    assert float(times["all trainings"]["minutes"]) <= float(times["the protocol's wall time"]["minutes"])  # one worker
     report = (out / "report.md").read_text()
     assert "Table 2" in report and "Every training also had `-params n_envs:2`" in report  # the rows' non-zoo values
 
@@ -81,6 +87,7 @@ def test_a_second_run_reuses_the_trainings(protocol):
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "reused: mappo seed 1" in proc.stdout and "reused: iql seed 1" in proc.stdout
     assert os.stat(model).st_mtime_ns == before
+    assert len(json.loads((out / "protocol_runs.json").read_text())) == 2  # each run's training phase is recorded
 
 
 def test_a_crashed_training_is_redone(protocol, tmp_path):
@@ -114,6 +121,7 @@ def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert "not finished, left out: iql seed 1" in proc.stdout and "trained:" not in proc.stdout
     assert not (copy / "runs" / "seed_1" / "iql" / "done.json").exists()  # nothing was trained or resumed
+    assert json.loads((copy / "protocol_runs.json").read_text()) == json.loads((out / "protocol_runs.json").read_text())
     with open(copy / "tables" / "table2.csv") as f:
         assert [r["algorithms"] for r in csv.DictReader(f)] == ["MAPPO", "lawnmower (planner)"]
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import tempfile
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -92,7 +93,11 @@ def run_paper(
     report(f"{len(jobs)} trainings of {budget} agent-steps ({len(algos)} algorithms × seeds {seeds}) into {out}/runs")
     ray_kw = {"cpus": ray_cpus, "gpus": ray_gpus, "retries": retries} if ray_address else {}
     if train:
-        _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
+        started = time.time()
+        try:
+            _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
+        finally:  # a stopped run's training phase counts too
+            _record_training_phase(out, started, workers, ray_address)
     else:
         failures, unfinished = [], []
         for job in jobs:
@@ -204,7 +209,7 @@ def run_paper(
         t6.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
         per_seed = [e for e in (evaluation(a, j) for j in done[a]) if e is not None]
         t6s.add([LABELS[a], len(per_seed)], seed_cells(per_seed))
-    tables += [t5, t6, t6s, _training_times(order, done, budget)]
+    tables += [t5, t6, t6s, _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
     _write_report(out, tables, figures, failures, budget, seeds, params)
@@ -214,15 +219,45 @@ def run_paper(
     return {"tables": files, "figures": figures, "failures": failures}
 
 
-def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: int) -> Table:
+#: each run's training phase (``--workers``, start, wall time), appended by every run that trains
+PROTOCOL_RUNS = "protocol_runs.json"
+
+
+def _record_training_phase(out: str, started: float, workers: int, ray_address: str | None) -> None:
+    """Append this run's training phase to ``out/protocol_runs.json``: the protocol's own wall time, which its
+    trainings' times (run side by side) do not give."""
+    path = os.path.join(out, PROTOCOL_RUNS)
+    runs = _protocol_runs(out)
+    started_at = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started))
+    runs.append({"started": started_at, "seconds": time.time() - started, "workers": workers, "ray": ray_address})
+    write_json(path, runs)
+
+
+def _protocol_runs(out: str) -> list[dict[str, Any]]:
+    path = os.path.join(out, PROTOCOL_RUNS)
+    if not os.path.isfile(path):
+        return []
+    with open(path) as f:
+        return json.load(f)
+
+
+def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: int, out: str) -> Table:
     """The protocol's cost from its own timing: each training's wall time (its attempts' sum, ``done.json``) and
-    throughput, and the totals (one training at a time; with ``--workers`` W the protocol's wall time is about
-    the total over W)."""
+    throughput, their total (one training at a time), and the protocol's wall time: the sum of its runs' training
+    phases (``protocol_runs.json``; with ``--workers`` W about the total over W)."""
+    runs = _protocol_runs(out)
     table = Table(
         "training_time",
         f"Training cost: wall time of each training ({budget} agent-steps; interrupted and resumed attempts summed)",
         ["Algorithms", "Seed"],
         {"minutes": "minutes", "agent_steps_per_s": "agent-steps/s"},
+        note=(
+            f"The protocol's wall time: the training phases of the {len(runs)} runs of the protocol recorded in "
+            f"`{PROTOCOL_RUNS}` (workers: {sorted({r['workers'] for r in runs})}), each stopped and resumed run "
+            "counted for the time it ran."
+            if runs
+            else ""
+        ),
     )
     total = 0.0
     for a in order:
@@ -232,6 +267,8 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
             total += seconds
             table.add([LABELS[a], job.seed], {"minutes": (seconds / 60, None), "agent_steps_per_s": (budget / seconds, None)})
     table.add(["all trainings", "—"], {"minutes": (total / 60, None)})
+    if runs:
+        table.add(["the protocol's wall time", "—"], {"minutes": (sum(r["seconds"] for r in runs) / 60, None)})
     return table
 
 
