@@ -2,8 +2,8 @@
 # Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
 # rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
 # 4 minibatches per rollout. On METS-v1 at 600,000 agent-steps neither the MAPPO study's best trial nor the
-# IPPO studies' best PPO values learn better (docs/RESULTS.md, "Tuning ETS-MAPPO"); GCLA's ascent_steps and
-# the critic's passes (critic_epochs) are tuned.
+# IPPO studies' best PPO values learn better (docs/RESULTS.md, "Tuning ETS-MAPPO"), nor does a gentler ascent
+# (ascent_rate 0.1); GCLA's ascent_steps and the critic's passes (critic_epochs) are tuned.
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy

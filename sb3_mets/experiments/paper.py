@@ -252,9 +252,9 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
         ["Algorithms", "Seed"],
         {"minutes": "minutes", "agent_steps_per_s": "agent-steps/s"},
         note=(
-            f"The protocol's wall time: the training phases of the {len(runs)} runs of the protocol recorded in "
-            f"`{PROTOCOL_RUNS}` (workers: {sorted({r['workers'] for r in runs})}), each stopped and resumed run "
-            "counted for the time it ran."
+            f"The protocol's wall time: the sum of the training phases recorded in `{PROTOCOL_RUNS}` (runs of the "
+            f"command: {len(runs)}; workers: {sorted({r['workers'] for r in runs})}), a stopped and resumed "
+            "protocol counted for the time it ran."
             if runs
             else ""
         ),
