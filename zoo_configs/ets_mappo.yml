@@ -3,7 +3,8 @@
 # rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
 # 4 minibatches per rollout. On METS-v1 at 600,000 agent-steps neither the MAPPO study's best trial nor the
 # IPPO studies' best PPO values learn better (docs/RESULTS.md, "Tuning ETS-MAPPO"), nor does a gentler ascent
-# (ascent_rate 0.1); GCLA's ascent_steps and the critic's passes (critic_epochs) are tuned.
+# (ascent_rate 0.1) or a critic without pooling (pool 1); GCLA's ascent_steps and the critic's passes
+# (critic_epochs) are tuned.
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy
