@@ -131,6 +131,10 @@ def run_paper(
         except Exception:  # noqa: BLE001 - reported above; its cells stay empty
             return None
 
+    def per_seed(algo: str, scenario: dict | None = None) -> list[dict]:
+        """Every finished seed's evaluation of ``algo`` (on ``scenario``), for a table over seeds."""
+        return [e for e in (evaluation(algo, j, scenario) for j in done[algo]) if e is not None]
+
     tables: list[Table] = []
     # Table 2: the paper's algorithms (and any other trained), seed-1 model; planners as extra rows
     order = [a for a in PAPER_ALGOS if a in learned] + [a for a in learned if a not in PAPER_ALGOS]
@@ -150,8 +154,8 @@ def run_paper(
     )
     for a in order:
         t2.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
-        per_seed = [e for e in (evaluation(a, j) for j in done[a]) if e is not None]
-        t2s.add([LABELS[a], len(per_seed)], seed_cells(per_seed))
+        evaluations = per_seed(a)
+        t2s.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
     for p in planners:
         t2.add([LABELS[p]], episode_cells(evaluation(p, None)))
     tables += [t2, t2s]
@@ -182,8 +186,8 @@ def run_paper(
                 t.add([LABELS[a], v], episode_cells(evaluation(a, first(a) if a in ALGOS else None, {key: v})))
         for a in order:
             for v in values:
-                per_seed = [e for e in (evaluation(a, j, {key: v}) for j in done[a]) if e is not None]
-                ts.add([LABELS[a], v, len(per_seed)], seed_cells(per_seed))
+                evaluations = per_seed(a, {key: v})
+                ts.add([LABELS[a], v, len(evaluations)], seed_cells(evaluations))
         tables += [t, ts]
     # Tables 5 and 6: the ablation
     abl = [a for a in ABLATION_ALGOS if a in learned]
@@ -207,8 +211,8 @@ def run_paper(
     )
     for a in abl:
         t6.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
-        per_seed = [e for e in (evaluation(a, j) for j in done[a]) if e is not None]
-        t6s.add([LABELS[a], len(per_seed)], seed_cells(per_seed))
+        evaluations = per_seed(a)
+        t6s.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
     tables += [t5, t6, t6s, _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
