@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from sb3_mets.common.io import atomic_open, write_json
+from sb3_mets.common.io import append_json, atomic_open, read_json_list, write_json
 
 TINY_MAPPO = ["-params", "n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1"]
 TINY_QMIX = ["-params", "n_envs:2", "learning_starts:300", "buffer_size:2000", "batch_size:32"]
@@ -113,6 +113,16 @@ def test_atomic_writes_keep_the_previous_file(tmp_path):
         f.write('{"half": ')
         raise RuntimeError("crash mid-write")
     assert path.read_text().strip().startswith('{\n  "ok": 1') and os.listdir(tmp_path) == ["results.json"]
+
+
+def test_append_json_extends_the_list_on_disk(tmp_path):
+    path = tmp_path / "runs.json"
+    assert read_json_list(path) == []
+    assert append_json(path, {"a": 1}) == [{"a": 1}]
+    assert append_json(path, {"a": 2}) == [{"a": 1}, {"a": 2}]
+    assert read_json_list(path) == [{"a": 1}, {"a": 2}]
+    assert append_json(path, {"a": 3}, fresh=True) == [{"a": 3}]  # a new list over the old one
+    assert read_json_list(path) == [{"a": 3}]
 
 
 def test_atomic_writes_keep_the_umasks_mode(tmp_path):

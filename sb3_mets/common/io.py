@@ -11,7 +11,7 @@ import tempfile
 from collections.abc import Iterator
 from typing import IO, Any
 
-__all__ = ["atomic_open", "write_text", "write_json", "write_csv"]
+__all__ = ["atomic_open", "write_text", "write_json", "write_csv", "read_json_list", "append_json"]
 
 
 @contextlib.contextmanager
@@ -52,6 +52,23 @@ def write_text(path: str | os.PathLike, text: str) -> None:
 
 def write_json(path: str | os.PathLike, data: Any) -> None:
     write_text(path, json.dumps(data, indent=2, sort_keys=False) + "\n")
+
+
+def read_json_list(path: str | os.PathLike) -> list[Any]:
+    """The JSON list in ``path``; an empty list where there is no such file."""
+    if not os.path.isfile(path):
+        return []
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def append_json(path: str | os.PathLike, entry: Any, fresh: bool = False) -> list[Any]:
+    """Append ``entry`` to the JSON list in ``path`` (a new list where there is none, or with ``fresh``) and
+    write it back atomically; returns the whole list."""
+    entries = [] if fresh else read_json_list(path)
+    entries.append(entry)
+    write_json(path, entries)
+    return entries
 
 
 def write_csv(path: str | os.PathLike, rows: list[dict[str, Any]], fieldnames: list[str]) -> None:

@@ -15,7 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from sb3_mets.common.io import write_json
+from sb3_mets.common.io import append_json, write_json
 
 __all__ = ["TrainJob", "EvalJob", "Interrupted", "run_local", "run_ray", "run_jobs"]
 
@@ -137,17 +137,10 @@ class TrainJob:
 
     def _record_attempt(self, seconds: float, code: int, resumed: bool) -> list[dict[str, Any]]:
         """Append this attempt to ``attempts.json`` in the run folder (when the training made one); returns them all."""
-        import json
-
-        path = os.path.join(self.run_dir, "attempts.json")
-        attempts: list[dict[str, Any]] = []
-        if resumed and os.path.isfile(path):
-            with open(path) as f:
-                attempts = json.load(f)
-        attempts.append({"seconds": seconds, "exit": code, "resumed": resumed})
-        if os.path.isdir(self.run_dir):
-            write_json(path, attempts)
-        return attempts
+        attempt = {"seconds": seconds, "exit": code, "resumed": resumed}
+        if not os.path.isdir(self.run_dir):
+            return [attempt]
+        return append_json(os.path.join(self.run_dir, "attempts.json"), attempt, fresh=not resumed)
 
     @property
     def name(self) -> str:

@@ -19,7 +19,7 @@ from collections.abc import Callable
 from typing import Any
 
 from sb3_mets.common.cli import CLIError
-from sb3_mets.common.io import write_json, write_text
+from sb3_mets.common.io import append_json, read_json_list, write_json, write_text
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
 from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
 from sb3_mets.experiments.paper_values import PAPER_TABLE2, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE6
@@ -230,19 +230,13 @@ PROTOCOL_RUNS = "protocol_runs.json"
 def _record_training_phase(out: str, started: float, workers: int, ray_address: str | None) -> None:
     """Append this run's training phase to ``out/protocol_runs.json``: the protocol's own wall time, which its
     trainings' times (run side by side) do not give."""
-    path = os.path.join(out, PROTOCOL_RUNS)
-    runs = _protocol_runs(out)
     started_at = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started))
-    runs.append({"started": started_at, "seconds": time.time() - started, "workers": workers, "ray": ray_address})
-    write_json(path, runs)
+    entry = {"started": started_at, "seconds": time.time() - started, "workers": workers, "ray": ray_address}
+    append_json(os.path.join(out, PROTOCOL_RUNS), entry)
 
 
 def _protocol_runs(out: str) -> list[dict[str, Any]]:
-    path = os.path.join(out, PROTOCOL_RUNS)
-    if not os.path.isfile(path):
-        return []
-    with open(path) as f:
-        return json.load(f)
+    return read_json_list(os.path.join(out, PROTOCOL_RUNS))
 
 
 def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: int, out: str) -> Table:
