@@ -227,3 +227,61 @@ def test_sb3_contrib_is_not_imported_by_import_sb3_mets():
     code = "import sys, sb3_mets, sb3_mets.envs; print('torch' in sys.modules, 'sb3_contrib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "False"]
+
+
+# ------------------------------------------------------------------------------------ the LSTM's sequence pass
+def test_lstm_over_sequences_is_sb3_contribs_pass():
+    """One LSTM call over the minibatch's sequences gives sb3-contrib's step-by-step outputs to the bit and its
+    gradients up to rounding, where episodes start at sequence starts only (as the rollout buffer cuts them);
+    with a start inside a sequence it takes sb3-contrib's own way, one call per step."""
+    import torch as th
+    from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+    from sb3_mets.common.speedups import lstm_over_sequences
+
+    th.manual_seed(0)
+    lstm = th.nn.LSTM(12, 8)
+    calls = []
+    lstm.register_forward_hook(lambda *_: calls.append(1))
+    n_seq, length = 6, 7
+    states = (th.randn(1, n_seq, 8), th.randn(1, n_seq, 8))
+    for inside, fast_calls in ((False, 1), (True, length)):
+        starts = th.zeros(n_seq, length)
+        starts[::2, 0] = 1.0  # half the sequences start an episode: their states are reset
+        if inside:
+            starts[1, 3] = 1.0
+        results = []
+        for process in (RecurrentActorCriticPolicy._process_sequence, lstm_over_sequences):
+            x = th.randn(n_seq * length, 12, generator=th.Generator().manual_seed(1)).requires_grad_(True)
+            lstm.zero_grad()
+            calls.clear()
+            out, (h, c) = process(x, states, starts.flatten(), lstm)
+            (out.square().sum() + h.sum()).backward()
+            results.append((out.detach(), h.detach(), x.grad, [p.grad.clone() for p in lstm.parameters()]))
+        assert len(calls) == fast_calls, inside
+        (out0, h0, gx0, gw0), (out1, h1, gx1, gw1) = results
+        assert th.equal(out0, out1) and th.equal(h0, h1), inside
+        assert th.allclose(gx0, gx1, atol=1e-6)
+        for a, b in zip(gw0, gw1, strict=True):
+            assert th.allclose(a, b, atol=1e-5)
+
+
+def test_ippo_lstm_trains_as_sb3_contribs_recurrent_ppo():
+    """``ippo_lstm``'s RecurrentPPO ends a seeded training with sb3-contrib's own parameters, up to rounding."""
+    import sb3_contrib
+    import torch as th
+
+    from sb3_mets.ippo import IPPO_VARIANTS, MlpLstmPolicy
+
+    def flat(model):
+        return th.cat([p.detach().ravel().clone() for p in model.policy.parameters()])
+
+    kwargs = dict(n_steps=50, batch_size=150, n_epochs=2, seed=5, policy_kwargs=dict(lstm_hidden_size=16))
+    trained = []
+    for cls in (sb3_contrib.RecurrentPPO, IPPO_VARIANTS["ippo_lstm"]):
+        model = cls("MlpLstmPolicy", make_vec_env(1, agent_id=True, max_steps=20), **kwargs)
+        start = flat(model)
+        trained.append(flat(model.learn(300)))
+        assert not th.equal(start, trained[-1])  # it learnt something
+    assert isinstance(model.policy, MlpLstmPolicy)
+    assert (trained[0] - trained[1]).abs().max() < 1e-4

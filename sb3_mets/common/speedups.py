@@ -5,14 +5,23 @@ the same values up to rounding) and differs from it in cost only.
 - :func:`sample_categorical`: acting draws from the actor's logits without a ``torch.distributions`` object;
 - :func:`per_cell_linear`, :func:`avg_pool_by_matmul` (with :func:`avg_pool_matrix`): the STEE critic's
   full-resolution stage (NoisyNet over each cell, ReLU, pooling) on contiguous images, the pooling a product;
-- :func:`unroll_conv_lstm`: the ConvLSTM's unroll with fewer operations per step.
+- :func:`unroll_conv_lstm`: the ConvLSTM's unroll with fewer operations per step;
+- :func:`lstm_over_sequences`: sb3-contrib's recurrent policies' LSTM pass over a minibatch of sequences in
+  one call instead of one call per step.
 """
 
 from __future__ import annotations
 
 import torch as th
 
-__all__ = ["sample_categorical", "per_cell_linear", "avg_pool_matrix", "avg_pool_by_matmul", "unroll_conv_lstm"]
+__all__ = [
+    "sample_categorical",
+    "per_cell_linear",
+    "avg_pool_matrix",
+    "avg_pool_by_matmul",
+    "unroll_conv_lstm",
+    "lstm_over_sequences",
+]
 
 
 def sample_categorical(logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -96,3 +105,28 @@ def unroll_conv_lstm(cells, x: th.Tensor, state: th.Tensor, episode_starts: th.T
         outputs.append(inp)
     final = th.stack([th.stack([h, c], dim=1) for h, c in zip(hs, cs)], dim=1)
     return th.stack(outputs), final
+
+
+def lstm_over_sequences(
+    features: th.Tensor, lstm_states: tuple[th.Tensor, th.Tensor], episode_starts: th.Tensor, lstm: th.nn.LSTM
+) -> tuple[th.Tensor, tuple[th.Tensor, th.Tensor]]:
+    """``RecurrentActorCriticPolicy._process_sequence`` of sb3-contrib (same arguments, same outputs): the LSTM
+    over ``n_seq`` padded sequences, its state reset where an episode starts.
+
+    Why: sb3-contrib steps the LSTM one time step per call whenever any sequence of the minibatch starts an
+    episode, which with METS's 50-step episodes is every minibatch: 50 calls forward and as many backward
+    per LSTM. Its rollout buffer cuts the sequences at episode starts, so an episode can only start at a
+    sequence's first step; then resetting the initial state there and one call over the whole sequence is the
+    same computation (the outputs equal to the bit, the weights' gradients up to the rounding of their sums
+    over steps; ``tests/test_ippo.py`` checks both). Any other layout goes the step-by-step way.
+    """
+    n_seq = lstm_states[0].shape[1]
+    sequences = features.reshape((n_seq, -1, lstm.input_size)).swapaxes(0, 1)
+    starts = episode_starts.reshape((n_seq, -1)).swapaxes(0, 1)
+    if not th.all(starts[1:] == 0.0):
+        from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
+
+        return RecurrentActorCriticPolicy._process_sequence(features, lstm_states, episode_starts, lstm)
+    keep = (1.0 - starts[0]).view(1, n_seq, 1)
+    output, lstm_states = lstm(sequences, (keep * lstm_states[0], keep * lstm_states[1]))
+    return th.flatten(output.transpose(0, 1), start_dim=0, end_dim=1), lstm_states

@@ -2,10 +2,13 @@
 
 Every VecEnv slot is a UAV, so one policy is shared by the UAVs (parameter sharing) and each slot's value is
 learned from that UAV's own flat observation (independent learning: no centralized critic, unlike MAPPO).
-Nothing is subclassed; the configuration (``zoo_configs/ippo*.yml``) and the env make them ours:
+The configuration (``zoo_configs/ippo*.yml``) and the env make them ours:
 
 - ``ippo``: :class:`stable_baselines3.PPO` with ``"MlpPolicy"``;
-- ``ippo_lstm``: :class:`sb3_contrib.RecurrentPPO` with ``"MlpLstmPolicy"`` (an LSTM in actor and critic);
+- ``ippo_lstm``: :class:`sb3_contrib.RecurrentPPO` with ``"MlpLstmPolicy"`` (an LSTM in actor and critic),
+  whose one change is a speed trick: :class:`RecurrentPPO` below names sb3-contrib's ``MlpLstmPolicy`` with
+  its training pass over sequences in one LSTM call (:func:`sb3_mets.common.speedups.lstm_over_sequences`,
+  the same computation; docs/PERFORMANCE.md gives what it saves);
 - ``ippo_masked``: :class:`sb3_contrib.MaskablePPO` with ``"MlpPolicy"``, reading the VecEnv's action masks
   (``env_method("action_masks")``: the moves that end within ``d_safe`` of a known obstacle are never taken).
 
@@ -16,10 +19,30 @@ writes a model's attributes into its ``.zip``.
 
 from __future__ import annotations
 
-from sb3_contrib import MaskablePPO, RecurrentPPO
+from typing import ClassVar
+
+import sb3_contrib
+from sb3_contrib import MaskablePPO
+from sb3_contrib.ppo_recurrent.policies import MlpLstmPolicy as ContribMlpLstmPolicy
 from stable_baselines3 import PPO
+
+from sb3_mets.common.speedups import lstm_over_sequences
+
+__all__ = ["IPPO_VARIANTS", "MlpLstmPolicy", "RecurrentPPO"]
+
+
+class MlpLstmPolicy(ContribMlpLstmPolicy):
+    """sb3-contrib's ``MlpLstmPolicy``, its LSTM run over a minibatch's sequences in one call
+    (:func:`~sb3_mets.common.speedups.lstm_over_sequences`) rather than one call per time step."""
+
+    _process_sequence = staticmethod(lstm_over_sequences)
+
+
+class RecurrentPPO(sb3_contrib.RecurrentPPO):
+    """sb3-contrib's ``RecurrentPPO`` as it is, ``"MlpLstmPolicy"`` naming :class:`MlpLstmPolicy` above."""
+
+    policy_aliases: ClassVar[dict[str, type]] = {**sb3_contrib.RecurrentPPO.policy_aliases, "MlpLstmPolicy": MlpLstmPolicy}
+
 
 #: the independent learners by name
 IPPO_VARIANTS = {"ippo": PPO, "ippo_lstm": RecurrentPPO, "ippo_masked": MaskablePPO}
-
-__all__ = ["IPPO_VARIANTS"]
