@@ -14,7 +14,8 @@ import pytest
 #: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
 pytestmark = pytest.mark.xdist_group("test_experiments")
 
-TABLES = ["table2", "table2_seeds", "table3", "table3_seeds", "table4", "table4_seeds", "table5", "table6", "table6_seeds"]
+TABLES = ["table2", "table2_seeds", "table2_per_seed", "table3", "table3_seeds", "table4", "table4_seeds", "table5"]
+TABLES += ["table6", "table6_seeds"]
 FIGURES = ["fig8_reward", "fig9_metrics", "fig10_snapshots", "fig11_decision_time", "fig12_ablation_reward"]
 ARGS = ["--budget", "600", "--seeds", "1", "--algos", "mappo", "iql", "--episodes", "2", "--eval-freq", "300"]
 ARGS += ["--eval-episodes", "1", "--latency-calls", "5", "--planners", "lawnmower", "-params", "n_envs:2"]
@@ -51,6 +52,10 @@ def test_every_table_and_figure(protocol):
     assert [r["episode_reward_paper"] for r in rows] == ["24.85", "88.86", ""] and rows[1]["collisions_paper"] == "5.12"
     mappo_line = next(line for line in (out / "tables" / "table2.md").read_text().splitlines() if "| MAPPO |" in line)
     assert f"{evaluation['summary']['coverage_rate']['mean']:.2f} ± " in mappo_line and "(0.82)" in mappo_line
+    with open(out / "tables" / "table2_per_seed.csv") as f:  # each seed's model in a row of its own
+        per_seed = {(r["algorithms"], r["seed"]): r for r in csv.DictReader(f)}
+    assert list(per_seed) == [("IQL", "1"), ("MAPPO", "1")]
+    assert float(per_seed["MAPPO", "1"]["coverage_rate"]) == pytest.approx(evaluation["summary"]["coverage_rate"]["mean"])
     with open(out / "tables" / "table3.csv") as f:
         t3 = list(csv.DictReader(f))
     assert [int(r["time_steps"]) for r in t3 if r["algorithms"] == "MAPPO"] == [50, 60, 80, 100]

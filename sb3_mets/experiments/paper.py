@@ -152,13 +152,21 @@ def run_paper(
         TABLE2_METRICS,
         paper=PAPER_TABLE2,
     )
+    t2p = Table(
+        "table2_per_seed",
+        f"Table 2 seed by seed (each seed's model, {episodes} episodes, mean ± std)",
+        ["Algorithms", "Seed"],
+        TABLE2_METRICS,
+    )
     for a in order:
         t2.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
         evaluations = per_seed(a)
         t2s.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
+        for e in evaluations:
+            t2p.add([LABELS[a], e["train_seed"]], episode_cells(e))
     for p in planners:
         t2.add([LABELS[p]], episode_cells(evaluation(p, None)))
-    tables += [t2, t2s]
+    tables += [t2, t2s, t2p]
     # Tables 3 and 4: generalization, the seed-1 models (planners as extra rows) and every seed's
     for name, key, values, metrics, head, paper in (
         ("table3", "max_steps", MAX_STEPS, TABLE2_METRICS, "Time Steps", PAPER_TABLE3),
