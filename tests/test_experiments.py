@@ -174,3 +174,19 @@ def test_bad_arguments(tmp_path):
         timeout=120,
     )
     assert proc.returncode == 2 and "unknown algorithm(s) ['dqn']" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.xdist_group("test_experiments_stop")
+def test_an_off_policy_training_keeps_its_replay_only_while_unfinished(tmp_path):
+    """The protocol asks an off-policy learner to save its replay when stopped (so that a resumed training
+    samples what it had), and deletes it once the training is done (the protocol keeps the model)."""
+    from sb3_mets.experiments.jobs import TrainJob
+
+    params = ("n_envs:2", "learning_starts:60", "buffer_size:500")
+    job = TrainJob("iql", 1, 300, str(tmp_path), eval_freq=300, eval_episodes=1, params=params)
+    assert "--save-replay-buffer" in job.command()
+    assert "--save-replay-buffer" not in TrainJob("mappo", 1, 300, str(tmp_path), eval_freq=300).command()
+    assert job.run()["reused"] is False and job.is_done()
+    assert not os.path.exists(job.replay_path) and os.path.isfile(job.model_path)
+    done = json.loads(open(os.path.join(job.run_dir, "done.json")).read())
+    assert "--save-replay-buffer" in done["command"]

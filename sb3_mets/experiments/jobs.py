@@ -41,6 +41,11 @@ class TrainJob:
     SIGTERM: ``sb3_mets.train`` saves its model and exits 130) is resumed with ``--resume``, from its timestep
     count, by the next run of the protocol; one that crashed without a model is trained again from the start.
     Each attempt's wall time is kept in ``attempts.json``; ``done.json`` gives their sum.
+
+    An off-policy learner also saves its replay when it is stopped (``--save-replay-buffer``), so that a resumed
+    training samples what it had collected; a finished training's replay is deleted (it is large, and the
+    model is what the protocol keeps). A training resumed on another machine, without the replay file, starts
+    with an empty replay and goes on learning from what it collects.
     """
 
     algo: str
@@ -103,9 +108,25 @@ class TrainJob:
         cmd = [sys.executable, "-m", "sb3_mets.train", "--algo", self.algo, "--env", ENV_ID, "-n", str(self.budget)]
         cmd += ["--seed", str(self.seed), "-f", self.folder, "--eval-freq", str(self.eval_freq)]
         cmd += ["--eval-episodes", str(self.eval_episodes), "--num-threads", str(self.threads)]
+        if self.off_policy:
+            cmd.append("--save-replay-buffer")
         if self.params:
             cmd += ["-params", *self.params]
         return cmd
+
+    @property
+    def off_policy(self) -> bool:
+        """Whether the algorithm learns from a replay (which a stopped training then saves beside its model)."""
+        from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+
+        from sb3_mets.algos import ALGOS
+
+        algo = ALGOS.get(self.algo)
+        return isinstance(algo, type) and issubclass(algo, OffPolicyAlgorithm)
+
+    @property
+    def replay_path(self) -> str:
+        return os.path.join(self.run_dir, "replay_buffer.pkl")
 
     def run(self) -> dict[str, Any]:
         """Train (unless done), or resume an interrupted training; returns {"job", "reused", "seconds"} (seconds:
@@ -131,6 +152,8 @@ class TrainJob:
         if code != 0 or not os.path.isfile(self.model_path):
             raise RuntimeError(f"training {self.name} failed (exit {code}); see {self.log_path}")
         total = sum(a["seconds"] for a in attempts)
+        with contextlib.suppress(FileNotFoundError):
+            os.remove(self.replay_path)
         write_json(os.path.join(self.run_dir, "done.json"), {"command": self.command()[1:], "seconds": total})
         self.link_zoo_run()
         return {"job": self.name, "reused": False, "seconds": seconds}
