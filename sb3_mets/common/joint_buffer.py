@@ -172,7 +172,12 @@ class JointReplayBuffer(BaseBuffer):
             if next_states is not None:
                 next_states[i] = n_s
         dones = self.dones[t, b] * (1.0 - self.timeouts[t, b])
-        to = self.to_torch
+
+        def to(array: np.ndarray) -> th.Tensor:
+            # every array here is a fresh gather (fancy indexing copies), so the tensor may share its memory:
+            # SB3's default copy would cost half of a sample (about 1.7 ms of 3.2 per batch of 256 with states)
+            return self.to_torch(array, copy=False)
+
         return JointSamples(
             observations=to(self.obs[t, b]),
             actions=to(self.actions[t, b]),
