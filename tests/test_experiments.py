@@ -190,3 +190,16 @@ def test_an_off_policy_training_keeps_its_replay_only_while_unfinished(tmp_path)
     assert not os.path.exists(job.replay_path) and os.path.isfile(job.model_path)
     done = json.loads(open(os.path.join(job.run_dir, "done.json")).read())
     assert "--save-replay-buffer" in done["command"]
+
+
+def test_the_protocols_wall_time_counts_runs_at_the_same_time_once():
+    from sb3_mets.experiments.paper import _wall_seconds
+
+    runs = [
+        {"started": "2026-12-17T10:00:00Z", "seconds": 600.0},  # 10:00-10:10
+        {"started": "2026-12-17T10:05:00Z", "seconds": 600.0},  # 10:05-10:15, beside the first
+        {"started": "2026-12-17T11:00:00Z", "seconds": 60.0},  # later, alone
+        {"started": "2026-12-17T10:01:00Z", "seconds": 60.0},  # within the first
+    ]
+    assert _wall_seconds(runs) == pytest.approx(15 * 60 + 60)
+    assert _wall_seconds(runs[2:3]) == 60 and _wall_seconds([]) == 0

@@ -11,7 +11,9 @@ Evaluations are cached (``out/eval/*.json``), so a resumed run only computes wha
 
 from __future__ import annotations
 
+import calendar
 import json
+import math
 import os
 import tempfile
 import time
@@ -247,10 +249,25 @@ def _protocol_runs(out: str) -> list[dict[str, Any]]:
     return read_json_list(os.path.join(out, PROTOCOL_RUNS))
 
 
+def _wall_seconds(runs: list[dict[str, Any]]) -> float:
+    """The time covered by the runs' training phases: their union, so that two runs of the command that
+    trained at the same time (two shells, two machines on one folder) count once."""
+    spans = sorted(
+        (start, start + r["seconds"])
+        for r in runs
+        for start in [calendar.timegm(time.strptime(r["started"], "%Y-%m-%dT%H:%M:%SZ"))]
+    )
+    total, end = 0.0, -math.inf
+    for a, b in spans:
+        total += max(0.0, b - max(a, end))
+        end = max(end, b)
+    return total
+
+
 def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: int, out: str) -> Table:
     """The protocol's cost from its own timing: each training's wall time (its attempts' sum, ``done.json``) and
-    throughput, their total (one training at a time), and the protocol's wall time: the sum of its runs' training
-    phases (``protocol_runs.json``; with ``--workers`` W about the total over W)."""
+    throughput, their total (one training at a time), and the protocol's wall time: the time its runs' training
+    phases cover (``protocol_runs.json``; with ``--workers`` W about the total over W)."""
     runs = _protocol_runs(out)
     table = Table(
         "training_time",
@@ -258,9 +275,9 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
         ["Algorithms", "Seed"],
         {"minutes": "minutes", "agent_steps_per_s": "agent-steps/s"},
         note=(
-            f"The protocol's wall time: the sum of the training phases recorded in `{PROTOCOL_RUNS}` (runs of the "
-            f"command: {len(runs)}; workers: {sorted({r['workers'] for r in runs})}), a stopped and resumed "
-            "protocol counted for the time it ran."
+            f"The protocol's wall time: the time covered by the training phases recorded in `{PROTOCOL_RUNS}` "
+            f"(runs of the command: {len(runs)}; workers: {sorted({r['workers'] for r in runs})}), a stopped and "
+            "resumed protocol counted for the time it ran, runs at the same time once."
             if runs
             else ""
         ),
@@ -274,7 +291,7 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
             table.add([LABELS[a], job.seed], {"minutes": (seconds / 60, None), "agent_steps_per_s": (budget / seconds, None)})
     table.add(["all trainings", "—"], {"minutes": (total / 60, None)})
     if runs:
-        table.add(["the protocol's wall time", "—"], {"minutes": (sum(r["seconds"] for r in runs) / 60, None)})
+        table.add(["the protocol's wall time", "—"], {"minutes": (_wall_seconds(runs) / 60, None)})
     return table
 
 
