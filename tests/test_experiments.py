@@ -75,7 +75,7 @@ def test_every_table_and_figure(protocol):
         assert [r["algorithms"] for r in csv.DictReader(f)] == ["IQL"] * 3 + ["MAPPO"] * 3  # no planner rows
     assert "MAPPO | × | ×" in (out / "tables" / "table5.md").read_text()
     runs = json.loads((out / "protocol_runs.json").read_text())  # the training phase's own wall time
-    assert len(runs) == 1 and runs[0]["workers"] == 1 and runs[0]["seconds"] > 0
+    assert len(runs) == 1 and runs[0]["workers"] == 1 and runs[0]["seconds"] > 0 and runs[0]["algos"] == ["mappo", "iql"]
     with open(out / "tables" / "training_time.csv") as f:
         times = {r["algorithms"]: r for r in csv.DictReader(f)}
     assert float(times["the protocol's wall time"]["minutes"]) == pytest.approx(runs[0]["seconds"] / 60)

@@ -99,7 +99,7 @@ def run_paper(
         try:
             _, failures = run_jobs(jobs, workers, ray_address, report, **ray_kw)
         finally:  # a stopped run's training phase counts too
-            _record_training_phase(out, started, workers, ray_address)
+            _record_training_phase(out, started, workers, ray_address, algos)
     else:
         failures, unfinished = [], []
         for job in jobs:
@@ -237,11 +237,11 @@ def run_paper(
 PROTOCOL_RUNS = "protocol_runs.json"
 
 
-def _record_training_phase(out: str, started: float, workers: int, ray_address: str | None) -> None:
+def _record_training_phase(out: str, started: float, workers: int, ray_address: str | None, algos: list[str]) -> None:
     """Append this run's training phase to ``out/protocol_runs.json``: the protocol's own wall time, which its
     trainings' times (run side by side) do not give."""
     started_at = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started))
-    entry = {"started": started_at, "seconds": time.time() - started, "workers": workers, "ray": ray_address}
+    entry = {"started": started_at, "seconds": time.time() - started, "workers": workers, "ray": ray_address, "algos": algos}
     append_json(os.path.join(out, PROTOCOL_RUNS), entry)
 
 
