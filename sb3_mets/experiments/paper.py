@@ -2,11 +2,9 @@
 
 Every algorithm is trained with every seed (``TrainJob``: finished trainings are reused); every seed's model
 is tested over ``episodes`` episodes on the default scenario (Table 2, the ablation Table 6) and on the
-generalization scenarios (Table 3: max_steps 50/60/80/100; Table 4: n_targets 5/10/15). Each table comes
-twice: the first seed's models (mean ± std over the episodes, as the paper reports one model) and
-``*_seeds`` over seeds (mean of the per-seed means ± 95% confidence half-width, Student t). The planners are
-extra rows of the first.
-Evaluations are cached (``out/eval/*.json``), so a resumed run only computes what is missing.
+generalization scenarios (Table 3: max_steps 50/60/80/100; Table 4: n_targets 5/10/15); the tables are laid
+out by :mod:`sb3_mets.experiments.paper_tables`. Evaluations are cached (``out/eval/*.json``), so a resumed
+run only computes what is missing.
 """
 
 from __future__ import annotations
@@ -23,9 +21,9 @@ from typing import Any
 from sb3_mets.common.cli import CLIError
 from sb3_mets.common.io import append_json, read_json_list, write_json, write_text
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
-from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
-from sb3_mets.experiments.paper_values import PAPER_TABLE2, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE6
-from sb3_mets.experiments.tables import LABELS, TABLE2_METRICS, TABLE4_METRICS, Table, episode_cells, seed_cells
+from sb3_mets.experiments.jobs import TrainJob, run_jobs
+from sb3_mets.experiments.paper_tables import Evaluations, paper_tables
+from sb3_mets.experiments.tables import LABELS, Table
 
 __all__ = ["PAPER_ALGOS", "ABLATION_ALGOS", "DEFAULT_ALGOS", "run_paper"]
 
@@ -34,8 +32,6 @@ PAPER_ALGOS = ["iql", "qmix", "maddpg", "matd3", "mappo", "ets_mappo"]
 #: Table 5's and 6's rows (the paper's Table 6 order)
 ABLATION_ALGOS = ["mappo", "stee_mappo", "gcla_mappo", "ets_mappo"]
 DEFAULT_ALGOS = [*PAPER_ALGOS, "stee_mappo", "gcla_mappo"]
-MAX_STEPS = (50, 60, 80, 100)
-N_TARGETS = (5, 10, 15)
 PLANNER_ORDER = ["random", "lawnmower", "greedy_entropy"]
 
 
@@ -64,7 +60,6 @@ def run_paper(
     ``retries`` times). ``train=False``: no training is started or resumed; the tables and figures are made
     from the trainings already finished (where a protocol stands while its trainings go on elsewhere)."""
     from sb3_mets.algos import ALGOS, PLANNERS
-    from sb3_mets.common.extractors import STEEExtractor
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
     algos = list(DEFAULT_ALGOS if algos is None else algos)
@@ -109,121 +104,16 @@ def run_paper(
                 unfinished.append(f"{job.algo} seed {job.seed}")
         report(f"no training (--no-train); not finished, left out: {', '.join(unfinished) or 'none'}")
     done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
-
-    def first(algo):
-        return next((j for j in done[algo] if j.seed == seeds[0]), None)
-
-    def eval_job(algo: str, job: TrainJob | None, scenario: dict | None = None) -> EvalJob:
-        model, seed = (None, None) if job is None else (job.model_path, job.seed)
-        return EvalJob(algo, model, seed, tuple(sorted((scenario or {}).items())), episodes, eval_seed, out)
-
-    learned = [a for a in algos if first(a) is not None]
+    ev = Evaluations(done, seeds, episodes, eval_seed, out)
+    learned = [a for a in algos if ev.first(a) is not None]
     # every evaluation the tables need, run first (in parallel on Ray), then read back from their files
-    wanted = [eval_job(a, j) for a in learned for j in done[a]] + [eval_job(p, None) for p in planners]
-    for key, values in (("max_steps", MAX_STEPS), ("n_targets", N_TARGETS)):
-        wanted += [eval_job(a, j, {key: v}) for a in learned for j in done[a] for v in values]
-        wanted += [eval_job(p, None, {key: v}) for p in planners for v in values]
+    wanted = ev.wanted(learned, planners)
     report(f"evaluating: {len(wanted)} evaluations of {episodes} episodes from seed {eval_seed}")
     _, eval_failures = run_jobs(wanted, 1, ray_address, lambda line: None, **ray_kw)
     failures += eval_failures
-
-    def evaluation(algo: str, job: TrainJob | None, scenario: dict | None = None) -> dict | None:
-        try:
-            return eval_job(algo, job, scenario).run()  # the cached result
-        except Exception:  # noqa: BLE001 - reported above; its cells stay empty
-            return None
-
-    def per_seed(algo: str, scenario: dict | None = None) -> list[dict]:
-        """Every finished seed's evaluation of ``algo`` (on ``scenario``), for a table over seeds."""
-        return [e for e in (evaluation(algo, j, scenario) for j in done[algo]) if e is not None]
-
-    tables: list[Table] = []
-    # Table 2: the paper's algorithms (and any other trained), seed-1 model; planners as extra rows
     order = [a for a in PAPER_ALGOS if a in learned] + [a for a in learned if a not in PAPER_ALGOS]
-    t2 = Table(
-        "table2",
-        f"Table 2. Test results (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
-        ["Algorithms"],
-        TABLE2_METRICS,
-        paper=PAPER_TABLE2,
-    )
-    t2s = Table(
-        "table2_seeds",
-        f"Table 2 over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
-        ["Algorithms", "Seeds"],
-        TABLE2_METRICS,
-        paper=PAPER_TABLE2,
-    )
-    t2p = Table(
-        "table2_per_seed",
-        f"Table 2 seed by seed (each seed's model, {episodes} episodes, mean ± std)",
-        ["Algorithms", "Seed"],
-        TABLE2_METRICS,
-    )
-    for a in order:
-        t2.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
-        evaluations = per_seed(a)
-        t2s.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
-        for e in evaluations:
-            t2p.add([LABELS[a], e["train_seed"]], episode_cells(e))
-    for p in planners:
-        t2.add([LABELS[p]], episode_cells(evaluation(p, None)))
-    tables += [t2, t2s, t2p]
-    # Tables 3 and 4: generalization, the seed-1 models (planners as extra rows) and every seed's
-    for name, key, values, metrics, head, paper in (
-        ("table3", "max_steps", MAX_STEPS, TABLE2_METRICS, "Time Steps", PAPER_TABLE3),
-        ("table4", "n_targets", N_TARGETS, TABLE4_METRICS, "Target Numbers", PAPER_TABLE4),
-    ):
-        title = f"{'Table 3' if name == 'table3' else 'Table 4'}. Changing {key} at test time"
-        t = Table(
-            name,
-            f"{title} (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
-            ["Algorithms", head],
-            metrics,
-            paper=paper,
-            paper_keys=2,
-        )
-        ts = Table(
-            f"{name}_seeds",
-            f"{title}, over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
-            ["Algorithms", head, "Seeds"],
-            metrics,
-            paper=paper,
-            paper_keys=2,
-        )
-        for a in [*order, *planners]:
-            for v in values:
-                t.add([LABELS[a], v], episode_cells(evaluation(a, first(a) if a in ALGOS else None, {key: v})))
-        for a in order:
-            for v in values:
-                evaluations = per_seed(a, {key: v})
-                ts.add([LABELS[a], v, len(evaluations)], seed_cells(evaluations))
-        tables += [t, ts]
-    # Tables 5 and 6: the ablation
     abl = [a for a in ABLATION_ALGOS if a in learned]
-    t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
-    for a in abl:
-        cls = ALGOS[a]
-        t5.add([LABELS[a], "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.gcla else "×"], {})
-    t6 = Table(
-        "table6",
-        f"Table 6. Ablation results (seed-{seeds[0]} models, {episodes} episodes, mean ± std)",
-        ["Algorithms"],
-        TABLE2_METRICS,
-        paper=PAPER_TABLE6,
-    )
-    t6s = Table(
-        "table6_seeds",
-        f"Table 6 over seeds {seeds}: mean of the per-seed means ± 95% CI half-width",
-        ["Algorithms", "Seeds"],
-        TABLE2_METRICS,
-        paper=PAPER_TABLE6,
-    )
-    for a in abl:
-        t6.add([LABELS[a]], episode_cells(evaluation(a, first(a))))
-        evaluations = per_seed(a)
-        t6s.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
-    tables += [t5, t6, t6s, _training_times(order, done, budget, out)]
+    tables = [*paper_tables(ev, order, abl, planners), _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
     _write_report(out, tables, figures, failures, budget, seeds, params)
