@@ -5,22 +5,22 @@ default: &default
   n_timesteps: !!float 6e6       # 2,000,000 env steps (Table 1)
   policy: MADDPGPolicy
   n_envs: 8                      # env copies, 3 UAV slots each
-  learning_rate: !!float 5e-4    # Table 1 (actor and critic)
+  learning_rate: !!float 1.15e-3 # the MADDPG study's best trial 6 (Table 1: 5e-4); docs/algorithms.md
   gamma: 0.99                    # Table 1
   buffer_size: 50000             # joint transitions (1,000 episodes; about 0.85 GB)
   learning_starts: 30000         # agent-steps of random actions first (200 episodes)
-  batch_size: 256
+  batch_size: 128                # trial 6 (256 learns the same at 600,000 agent-steps, at 1.4x the cost)
   train_freq: 1                  # one update per VecEnv step: at 4 (as QMIX and IQL) MADDPG learned slower
   gradient_steps: 1
-  tau: 0.01                      # Polyak coefficient of the targets
+  tau: 0.0023                    # Polyak coefficient of the targets (trial 6)
   policy_delay: 1
-  gumbel_temperature: 1.0
+  gumbel_temperature: 1.89       # trial 6
   logit_reg: 0.001
   exploration_fraction: 0.2      # ε-greedy on top of the actor's samples
   exploration_initial_eps: 0.3
   exploration_final_eps: 0.02
   max_grad_norm: 10.0
-  policy_kwargs: "dict(net_arch=[64, 64], critic_net_arch=[64, 64])"
+  policy_kwargs: "dict(net_arch=[64, 64], critic_net_arch=[64, 64], critic_lr_scale=3.87)"  # the critic's lr 3.87x the actor's (trial 6)
   env_kwargs:
     agent_id: true
     gcla: false

@@ -1,0 +1,41 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 512
+  - - buffer_size
+    - 50000
+  - - double_q
+    - true
+  - - env_kwargs
+    - agent_id: true
+      gcla: false
+      obs_type: flat
+  - - exploration_final_eps
+    - 0.0833
+  - - exploration_fraction
+    - 0.2176
+  - - exploration_initial_eps
+    - 1.0
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.001763
+  - - learning_starts
+    - 30000
+  - - max_grad_norm
+    - 10.0
+  - - n_envs
+    - 8
+  - - n_timesteps
+    - 6000000.0
+  - - policy
+    - AgentQPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64])
+  - - target_update_interval
+    - 1000
+  - - tau
+    - 1.0
+  - - train_freq
+    - 8

@@ -1,0 +1,41 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 256
+  - - buffer_size
+    - 50000
+  - - double_q
+    - true
+  - - env_kwargs
+    - agent_id: true
+      gcla: false
+      obs_type: dict
+  - - exploration_final_eps
+    - 0.05
+  - - exploration_fraction
+    - 0.2
+  - - exploration_initial_eps
+    - 1.0
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - learning_rate
+    - 0.0005
+  - - learning_starts
+    - 30000
+  - - max_grad_norm
+    - 10.0
+  - - n_envs
+    - 8
+  - - n_timesteps
+    - 6000000.0
+  - - policy
+    - QMIXPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64], mixer_embed_dim=32, hypernet_dim=64)
+  - - target_update_interval
+    - 200
+  - - tau
+    - 1.0
+  - - train_freq
+    - 4
