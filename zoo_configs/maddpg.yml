@@ -10,7 +10,7 @@ default: &default
   buffer_size: 50000             # joint transitions (1,000 episodes; about 0.85 GB)
   learning_starts: 30000         # agent-steps of random actions first (200 episodes)
   batch_size: 128                # trial 6 (256 learns the same at 600,000 agent-steps, at 1.4x the cost)
-  train_freq: 1                  # one update per VecEnv step: at 4 (as QMIX and IQL) MADDPG learned slower
+  train_freq: 1                  # one update per VecEnv step: at 2 (trial 6) or 4 it learns less (docs/algorithms.md)
   gradient_steps: 1
   tau: 0.0023                    # Polyak coefficient of the targets (trial 6)
   policy_delay: 1
