@@ -121,8 +121,7 @@ class TrainJob:
 
         from sb3_mets.algos import ALGOS
 
-        algo = ALGOS.get(self.algo)
-        return isinstance(algo, type) and issubclass(algo, OffPolicyAlgorithm)
+        return issubclass(ALGOS.get(self.algo, object), OffPolicyAlgorithm)  # a planner is no algorithm
 
     @property
     def replay_path(self) -> str:

@@ -115,7 +115,7 @@ def run_paper(
     abl = [a for a in ABLATION_ALGOS if a in learned]
     tables = [*paper_tables(ev, order, abl, planners), _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
-    figures = _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report)
+    figures = _figures(out, ev, order, abl, budget, latency_calls, failures, report)
     _write_report(out, tables, figures, failures, budget, seeds, params)
     report(f"wrote {len(files)} table files and {len(figures)} figures under {out}; report: {out}/report.md")
     for f in failures:
@@ -142,11 +142,8 @@ def _protocol_runs(out: str) -> list[dict[str, Any]]:
 def _wall_seconds(runs: list[dict[str, Any]]) -> float:
     """The time covered by the runs' training phases: their union, so that two runs of the command that
     trained at the same time (two shells, two machines on one folder) count once."""
-    spans = sorted(
-        (start, start + r["seconds"])
-        for r in runs
-        for start in [calendar.timegm(time.strptime(r["started"], "%Y-%m-%dT%H:%M:%SZ"))]
-    )
+    starts = [calendar.timegm(time.strptime(r["started"], "%Y-%m-%dT%H:%M:%SZ")) for r in runs]
+    spans = sorted((start, start + r["seconds"]) for start, r in zip(starts, runs))
     total, end = 0.0, -math.inf
     for a, b in spans:
         total += max(0.0, b - max(a, end))
@@ -185,13 +182,13 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
     return table
 
 
-def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_calls, failures, report) -> list[str]:
+def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, report) -> list[str]:
     from sb3_mets.common.runs import load_policy
 
     folder = os.path.join(out, "figures")
     n_uavs = 3
     env_steps = budget // n_uavs
-    runs = {a: [j.run_dir for j in done[a]] for a in order}
+    runs = {a: [j.run_dir for j in ev.done[a]] for a in order}
     figs = []
     try:
         figs.append(
@@ -209,19 +206,12 @@ def _figures(out, done, order, abl, budget, episodes, eval_seed, seeds, latency_
             )
         )
         shown = "ets_mappo" if "ets_mappo" in order else (order[0] if order else None)
-        if shown is not None:
-            job = next(j for j in done[shown] if j.seed == seeds[0]) if any(j.seed == seeds[0] for j in done[shown]) else None
-            if job is not None:
-                policy, env_kwargs = load_policy(shown, job.model_path, {})
-                figs.append(
-                    plot_snapshots(
-                        policy,
-                        env_kwargs,
-                        eval_seed,
-                        os.path.join(folder, "fig10_snapshots.png"),
-                        title=f"{LABELS[shown]}, seed-{seeds[0]} model, episode seed {eval_seed}",
-                    )
-                )
+        job = ev.first(shown) if shown is not None else None
+        if job is not None:
+            policy, env_kwargs = load_policy(shown, job.model_path, {})
+            title = f"{LABELS[shown]}, seed-{ev.seeds[0]} model, episode seed {ev.eval_seed}"
+            path = os.path.join(folder, "fig10_snapshots.png")
+            figs.append(plot_snapshots(policy, env_kwargs, ev.eval_seed, path, title=title))
         figs.append(
             plot_decision_times(_decision_times(out, latency_calls, report), os.path.join(folder, "fig11_decision_time.png"))
         )
