@@ -131,6 +131,40 @@ def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_
         assert [r["algorithms"] for r in csv.DictReader(f)] == ["MAPPO", "lawnmower (planner)"]
 
 
+def test_other_learners_trained_into_the_folder_are_extra_rows_of_table2(protocol, tmp_path):
+    """``--algos ippo`` into the protocol's folder, then the protocol without ``--algos``: IPPO is an extra row of
+    Table 2 (over seeds and seed by seed too), not of the figures, Tables 3-6 or the protocol's wall time."""
+    import shutil
+
+    out, _ = protocol
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy, symlinks=True)
+    proc = _paper(copy, "--algos", "ippo")
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    default_rows = [a for a in ARGS if a not in ("mappo", "iql", "--algos")]  # the paper's learners, none trained
+    cmd = [sys.executable, "-m", "sb3_mets.experiments", "paper", *default_rows, "--out", str(copy), "--no-train"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    assert "extra rows of Table 2, trained into" in proc.stdout and proc.stdout.rstrip().endswith("report.md")
+    for name in ("table2", "table2_seeds", "table2_per_seed"):
+        with open(copy / "tables" / f"{name}.csv") as f:
+            rows = [r["algorithms"] for r in csv.DictReader(f)]
+        assert rows[:3] == ["IQL", "MAPPO", "IPPO"], (name, rows)
+    with open(copy / "tables" / "table3.csv") as f:
+        assert "IPPO" not in {r["algorithms"] for r in csv.DictReader(f)}
+    # each of MAPPO, IQL and the planner on the default scenario and 7 generalization ones; IPPO on the default one
+    assert "evaluating: 25 evaluations" in proc.stdout
+    with open(copy / "tables" / "training_time.csv") as f:
+        times = {r["algorithms"]: r for r in csv.DictReader(f)}
+    runs = json.loads((copy / "protocol_runs.json").read_text())
+    assert "IPPO" not in times and runs[-1]["algos"] == ["ippo"]
+    protocol_runs = [r for r in runs if r["algos"] != ["ippo"]]
+    assert float(times["the protocol's wall time"]["minutes"]) == pytest.approx(
+        sum(r["seconds"] for r in protocol_runs) / 60, rel=1e-3
+    )  # the module's runs, one after the other
+    assert json.loads((copy / "protocol.json").read_text())["algos"] == ["mappo", "iql", "ippo"]
+
+
 @pytest.mark.xdist_group("test_experiments_stop")  # needs no fixture: free to run beside the module's others
 def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     """SIGTERM to the protocol: the training under way saves its model, the command exits 130; run again, the
@@ -203,3 +237,26 @@ def test_the_protocols_wall_time_counts_runs_at_the_same_time_once():
     ]
     assert _wall_seconds(runs) == pytest.approx(15 * 60 + 60)
     assert _wall_seconds(runs[2:3]) == 60 and _wall_seconds([]) == 0
+
+
+def test_the_settings_record_adds_the_algorithms_and_seeds_of_later_runs(tmp_path):
+    """Runs that train other rows into the same folder (``--algos iql``, then ``--algos qmix --seeds 2``) leave
+    one record of them all; a run with another budget starts it afresh."""
+    from sb3_mets.experiments.paper import _record_settings
+
+    def record(budget, seeds, algos):
+        _record_settings(str(tmp_path), budget, seeds, algos, ["lawnmower"], 20, 1000, [])
+        return json.loads((tmp_path / "protocol.json").read_text())
+
+    record(600, [1, 3], ["mappo", "iql"])
+    merged = record(600, [2], ["qmix", "iql"])
+    assert merged["algos"] == ["mappo", "iql", "qmix"] and merged["seeds"] == [1, 2, 3] and merged["budget"] == 600
+    assert record(900, [2], ["qmix"]) | {"planners": None} == {
+        "budget": 900,
+        "seeds": [2],
+        "algos": ["qmix"],
+        "planners": None,
+        "episodes": 20,
+        "eval_seed": 1000,
+        "params": [],
+    }

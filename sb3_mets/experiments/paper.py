@@ -58,10 +58,13 @@ def run_paper(
     """Run (or resume) the protocol into ``out``; returns {"tables", "figures", "failures"}. With
     ``ray_address`` every training and evaluation is a Ray task (``ray_cpus``/``ray_gpus`` each, retried
     ``retries`` times). ``train=False``: no training is started or resumed; the tables and figures are made
-    from the trainings already finished (where a protocol stands while its trainings go on elsewhere)."""
+    from the trainings already finished (where a protocol stands while its trainings go on elsewhere).
+    ``algos=None``: the paper's learners (``DEFAULT_ALGOS``), and every other learner with finished trainings of
+    this budget in ``out`` (trained there with ``--algos``) as extra rows of Table 2."""
     from sb3_mets.algos import ALGOS, PLANNERS
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
+    others = algos is None  # the paper's rows: other learners finished in ``out`` become extra rows of Table 2
     algos = list(DEFAULT_ALGOS if algos is None else algos)
     planners = list(PLANNER_ORDER if planners is None else planners)
     unknown = [a for a in algos if a not in ALGOS] + [p for p in planners if p not in PLANNERS]
@@ -73,18 +76,7 @@ def run_paper(
         raise CLIError(f"need at least one seed, budget >= 1 and episodes >= 1 (got {seeds}, {budget}, {episodes}).")
     os.makedirs(out, exist_ok=True)
     if train:  # the trainings' settings; a run without training leaves them as the trainings were started
-        write_json(
-            os.path.join(out, "protocol.json"),
-            {
-                "budget": budget,
-                "seeds": seeds,
-                "algos": algos,
-                "planners": planners,
-                "episodes": episodes,
-                "eval_seed": eval_seed,
-                "params": params or [],
-            },
-        )
+        _record_settings(out, budget, seeds, algos, planners, episodes, eval_seed, params or [])
     freq = eval_freq or max(budget // 10, 1)
     jobs = [TrainJob(a, s, budget, out, freq, eval_episodes, tuple(params or ())) for s in seeds for a in algos]
     report(f"{len(jobs)} trainings of {budget} agent-steps ({len(algos)} algorithms × seeds {seeds}) into {out}/runs")
@@ -104,16 +96,21 @@ def run_paper(
                 unfinished.append(f"{job.algo} seed {job.seed}")
         report(f"no training (--no-train); not finished, left out: {', '.join(unfinished) or 'none'}")
     done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
+    if others:
+        done |= _other_learners(out, algos, seeds, budget, freq, eval_episodes, tuple(params or ()))
     ev = Evaluations(done, seeds, episodes, eval_seed, out)
     learned = [a for a in algos if ev.first(a) is not None]
+    extra = [a for a in done if a not in algos and ev.first(a) is not None]
     # every evaluation the tables need, run first (in parallel on Ray), then read back from their files
-    wanted = ev.wanted(learned, planners)
+    wanted = ev.wanted(learned, planners, extra)
     report(f"evaluating: {len(wanted)} evaluations of {episodes} episodes from seed {eval_seed}")
     _, eval_failures = run_jobs(wanted, 1, ray_address, lambda line: None, **ray_kw)
     failures += eval_failures
     order = [a for a in PAPER_ALGOS if a in learned] + [a for a in learned if a not in PAPER_ALGOS]
     abl = [a for a in ABLATION_ALGOS if a in learned]
-    tables = [*paper_tables(ev, order, abl, planners), _training_times(order, done, budget, out)]
+    if extra:
+        report(f"extra rows of Table 2, trained into {out} beside the protocol: {', '.join(extra)}")
+    tables = [*paper_tables(ev, order, abl, planners, extra), _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = _figures(out, ev, order, abl, budget, latency_calls, failures, report)
     _write_report(out, tables, figures, failures, budget, seeds, params)
@@ -121,6 +118,45 @@ def run_paper(
     for f in failures:
         report(f"  failed: {f}")
     return {"tables": files, "figures": figures, "failures": failures}
+
+
+def _record_settings(out: str, budget: int, seeds, algos, planners, episodes: int, eval_seed: int, params) -> None:
+    """``out/protocol.json``: the settings its trainings were started with. A run that trains other algorithms or
+    seeds into the same folder with the same budget and ``-params`` adds its own to the lists (the folder then
+    holds them all); any other change starts the record afresh."""
+    path = os.path.join(out, "protocol.json")
+    settings = {"budget": budget, "seeds": list(seeds), "algos": list(algos), "planners": list(planners)}
+    settings |= {"episodes": episodes, "eval_seed": eval_seed, "params": list(params)}
+    try:
+        with open(path) as f:
+            old = json.load(f)
+    except (OSError, ValueError):
+        old = {}
+    if old.get("budget") == budget and old.get("params") == settings["params"]:
+        settings["algos"] = [*old.get("algos", []), *(a for a in algos if a not in old.get("algos", []))]
+        settings["seeds"] = sorted({*old.get("seeds", []), *seeds})
+    write_json(path, settings)
+
+
+def _other_learners(out, algos, seeds, budget, eval_freq, eval_episodes, params) -> dict[str, list[TrainJob]]:
+    """The finished trainings in ``out`` of learners other than ``algos`` with the same budget (a run of the
+    protocol with ``--algos ippo ...`` into the same folder), by algorithm."""
+    from sb3_mets.algos import ALGOS
+
+    found = {}
+    for algo in sorted(set(ALGOS) - set(algos)):
+        jobs = [TrainJob(algo, s, budget, out, eval_freq, eval_episodes, params) for s in seeds]
+        jobs = [j for j in jobs if j.is_done() and _trained_budget(j) == budget]
+        if jobs:
+            found[algo] = jobs
+    return found
+
+
+def _trained_budget(job: TrainJob) -> int | None:
+    """The agent-steps a finished training was started with (its ``done.json`` command's ``-n``)."""
+    with open(os.path.join(job.run_dir, "done.json")) as f:
+        command = json.load(f)["command"]
+    return int(command[command.index("-n") + 1]) if "-n" in command else None
 
 
 #: each run's training phase (``--workers``, start, wall time), appended by every run that trains
@@ -155,7 +191,8 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
     """The protocol's cost from its own timing: each training's wall time (its attempts' sum, ``done.json``) and
     throughput, their total (one training at a time), and the protocol's wall time: the time its runs' training
     phases cover (``protocol_runs.json``; with ``--workers`` W about the total over W)."""
-    runs = _protocol_runs(out)
+    # the runs that trained these rows (a run of ``--algos ippo`` alone into the folder is not the protocol's)
+    runs = [r for r in _protocol_runs(out) if not r.get("algos") or set(r["algos"]) & set(order)]
     table = Table(
         "training_time",
         f"Training cost: wall time of each training ({budget} agent-steps; interrupted and resumed attempts summed)",

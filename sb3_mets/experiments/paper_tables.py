@@ -45,9 +45,10 @@ class Evaluations:
         model, seed = (None, None) if train is None else (train.model_path, train.seed)
         return EvalJob(algo, model, seed, tuple(sorted((scenario or {}).items())), self.episodes, self.eval_seed, self.out)
 
-    def wanted(self, learned: list[str], planners: list[str]) -> list[EvalJob]:
-        """Every evaluation the tables need: each finished model and each planner on every scenario."""
-        jobs = [self.job(a, j) for a in learned for j in self.done[a]] + [self.job(p) for p in planners]
+    def wanted(self, learned: list[str], planners: list[str], extra: list[str] = ()) -> list[EvalJob]:
+        """Every evaluation the tables need: each finished model and each planner on every scenario, and the
+        models of the extra rows ``extra`` on the default one."""
+        jobs = [self.job(a, j) for a in [*learned, *extra] for j in self.done[a]] + [self.job(p) for p in planners]
         for key, values in SCENARIOS:
             jobs += [self.job(a, j, {key: v}) for a in learned for j in self.done[a] for v in values]
             jobs += [self.job(p, None, {key: v}) for p in planners for v in values]
@@ -65,11 +66,13 @@ class Evaluations:
         return [e for e in (self.of(algo, j, scenario) for j in self.done[algo]) if e is not None]
 
 
-def paper_tables(ev: Evaluations, order: list[str], ablation: list[str], planners: list[str]) -> list[Table]:
+def paper_tables(
+    ev: Evaluations, order: list[str], ablation: list[str], planners: list[str], extra: list[str] = ()
+) -> list[Table]:
     """Tables 2–6 of the learners ``order`` (those with a first-seed model, in the paper's order), the
-    ablation rows ``ablation`` and the planners."""
+    ablation rows ``ablation`` and the planners; the learners ``extra`` are extra rows of Table 2 only."""
     return [
-        *_table2(ev, order, planners),
+        *_table2(ev, [*order, *extra], planners),
         *_generalization(ev, order, planners),
         *_ablation(ev, ablation),
     ]
