@@ -83,7 +83,7 @@ def plot_curves(
                 centres[ok],
                 mean[ok],
                 marker="." if ok.sum() < 10 else None,
-                label=f"{labels.get(algo, algo)} ({len(run_dirs)} seeds)",
+                label=f"{labels.get(algo, algo)} ({len(run_dirs)} seed{'' if len(run_dirs) == 1 else 's'})",
             )
             ax.fill_between(centres[ok], (mean - std)[ok], (mean + std)[ok], alpha=0.2)
         ax.set_title(title)
