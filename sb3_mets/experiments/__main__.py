@@ -10,8 +10,8 @@ first seed's models over ``--episodes`` episodes (Table 2, Table 6) and on the g
 ``OUT/figures/*.png`` and ``OUT/report.md``. Run it again to resume: finished trainings and evaluations are
 reused; ``--no-train`` starts none and makes the tables and figures from the finished ones (while the others
 go on elsewhere). Without ``--algos``, the learners trained into OUT at this budget by other runs (``--algos
-ippo``) are extra rows of Table 2. ``--workers`` trainings run at once (one torch thread each). ``-params`` goes to every training
-(e.g. ``n_envs:2`` for a quick try). ``--ray-address auto|HOST:PORT|local`` runs every training and
+ippo``) are extra rows of Table 2. ``--workers`` trainings run at once (one torch thread each). ``-params``
+goes to every training (e.g. ``n_envs:2`` for a quick try). ``--ray-address auto|HOST:PORT|local`` runs every training and
 evaluation as a Ray task instead (``--ray-cpus``/``--ray-gpus`` each; failed tasks retried ``--retries``
 times; the output folder must be shared by the cluster's machines): docs/scaling.md.
 """
