@@ -133,7 +133,7 @@ def _record_settings(out: str, budget: int, seeds, algos, planners, episodes: in
     except (OSError, ValueError):
         old = {}
     if old.get("budget") == budget and old.get("params") == settings["params"]:
-        settings["algos"] = [*old.get("algos", []), *(a for a in algos if a not in old.get("algos", []))]
+        settings["algos"] = list(dict.fromkeys([*old.get("algos", []), *algos]))  # in order, each once
         settings["seeds"] = sorted({*old.get("seeds", []), *seeds})
     write_json(path, settings)
 
