@@ -1,0 +1,43 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 128
+  - - buffer_size
+    - 50000
+  - - env_kwargs
+    - agent_id: true
+      gcla: false
+      obs_type: dict
+  - - exploration_final_eps
+    - 0.02
+  - - exploration_fraction
+    - 0.2
+  - - exploration_initial_eps
+    - 0.3
+  - - gamma
+    - 0.99
+  - - gradient_steps
+    - 1
+  - - gumbel_temperature
+    - 1.89
+  - - learning_rate
+    - 0.00115
+  - - learning_starts
+    - 30000
+  - - logit_reg
+    - 0.001
+  - - max_grad_norm
+    - 10.0
+  - - n_envs
+    - 8
+  - - n_timesteps
+    - 6000000.0
+  - - policy
+    - MADDPGPolicy
+  - - policy_delay
+    - 1
+  - - policy_kwargs
+    - dict(net_arch=[64, 64], critic_net_arch=[64, 64], critic_lr_scale=3.87)
+  - - tau
+    - 0.0023
+  - - train_freq
+    - 1
