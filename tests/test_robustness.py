@@ -96,7 +96,8 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
     steps = [int(r["time/total_timesteps"]) for r in after]
     assert after[: len(before)] == before and max(steps) >= n - 2 * 300 and steps[len(before)] > done
     evals = np.load(run / "evaluations.npz")["timesteps"].tolist()
-    assert evals[: len(evals_before)] == evals_before and evals[-1] > done and evals == sorted(evals)
+    assert evals[: len(evals_before)] == evals_before and evals[-1] > done
+    assert evals == list(range(1200, final + 1, 1200))  # the first command's schedule, every block once
     assert len((run / "monitor.csv").read_text().splitlines()) > monitor_before
 
 

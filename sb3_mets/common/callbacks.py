@@ -59,6 +59,7 @@ class METSEvalCallback(EvalCallback):
         self.n_agents = n_agents
         self.eval_seed = seed
         self.evaluations_metrics: dict[str, list[list[float]]] = {k: [] for k in METRIC_KEYS}
+        self._start_timesteps = 0
 
     def _save_evaluations(self) -> None:
         from sb3_mets.common.io import atomic_open
@@ -87,8 +88,28 @@ class METSEvalCallback(EvalCallback):
         if self.evaluations_results:
             self.best_mean_reward = max(float(np.mean(r)) for r in self.evaluations_results)
 
+    def _on_training_start(self) -> None:
+        super()._on_training_start()
+        self._start_timesteps = self.model.num_timesteps  # above 0 when the run is resumed
+
+    def _evaluation_due(self) -> bool:
+        """Whether this VecEnv step ends a block of ``eval_freq`` of them, counted over the whole run.
+
+        SB3's test is ``n_calls % eval_freq == 0``, but ``n_calls`` starts again at 0 when a run is resumed,
+        which would move every later evaluation off the first command's schedule. The steps the run made before
+        this ``learn()`` are its resumed timestep count over the agent-steps each VecEnv step adds; a timestep
+        already evaluated (an on-policy learner resumes from its last whole rollout) is not evaluated again.
+        """
+        if self.eval_freq <= 0:
+            return False
+        per_call = (self.num_timesteps - self._start_timesteps) // self.n_calls
+        calls = self.n_calls + (self._start_timesteps // per_call if per_call > 0 else 0)
+        if calls % self.eval_freq != 0:
+            return False
+        return not self.evaluations_timesteps or self.num_timesteps > self.evaluations_timesteps[-1]
+
     def _on_step(self) -> bool:
-        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+        if not self._evaluation_due():
             return True
         from sb3_mets.common.runs import evaluate_team, summarize
 
@@ -153,7 +174,7 @@ class METSTrialEvalCallback(METSEvalCallback):
         self.eval_idx, self.is_pruned, self.last_metric = 0, False, float("-inf")
 
     def _on_step(self) -> bool:
-        if self.eval_freq <= 0 or self.n_calls % self.eval_freq != 0:
+        if not self._evaluation_due():
             return True
         super()._on_step()
         self.last_metric = float(np.mean(self.evaluations_metrics[self.metric][-1]))
