@@ -1,0 +1,33 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 1200
+  - - clip_range
+    - 0.2
+  - - ent_coef
+    - 0.0014
+  - - env_kwargs
+    - agent_id: true
+      gcla: false
+      obs_type: flat
+  - - gae_lambda
+    - 0.9
+  - - gamma
+    - 0.99
+  - - learning_rate
+    - 0.00072
+  - - max_grad_norm
+    - 10.0
+  - - n_envs
+    - 8
+  - - n_epochs
+    - 14
+  - - n_steps
+    - 200
+  - - n_timesteps
+    - 6000000.0
+  - - policy
+    - MlpLstmPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64], lstm_hidden_size=64)
+  - - vf_coef
+    - 1.0
