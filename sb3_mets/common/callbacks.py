@@ -174,9 +174,10 @@ class METSTrialEvalCallback(METSEvalCallback):
         self.eval_idx, self.is_pruned, self.last_metric = 0, False, float("-inf")
 
     def _on_step(self) -> bool:
-        if not self._evaluation_due():
+        evaluated = len(self.evaluations_results)
+        super()._on_step()  # evaluates when the schedule says so (``_evaluation_due``)
+        if len(self.evaluations_results) == evaluated:
             return True
-        super()._on_step()
         self.last_metric = float(np.mean(self.evaluations_metrics[self.metric][-1]))
         self.eval_idx += 1
         self.trial.report(self.last_metric, self.eval_idx)
