@@ -96,15 +96,14 @@ class METSEvalCallback(EvalCallback):
         """Whether this VecEnv step ends a block of ``eval_freq`` of them, counted over the whole run.
 
         SB3's test is ``n_calls % eval_freq == 0``, but ``n_calls`` starts again at 0 when a run is resumed,
-        which would move every later evaluation off the first command's schedule. The steps the run made before
-        this ``learn()`` are its resumed timestep count over the agent-steps each VecEnv step adds; a timestep
-        already evaluated (an on-policy learner resumes from its last whole rollout) is not evaluated again.
+        which would move every later evaluation off the first command's schedule. The run's VecEnv steps are its
+        timestep count over the agent-steps each VecEnv step adds; a timestep already evaluated (an on-policy
+        learner resumes from its last whole rollout) is not evaluated again.
         """
         if self.eval_freq <= 0:
             return False
-        per_call = (self.num_timesteps - self._start_timesteps) // self.n_calls
-        calls = self.n_calls + (self._start_timesteps // per_call if per_call > 0 else 0)
-        if calls % self.eval_freq != 0:
+        per_call = max((self.num_timesteps - self._start_timesteps) // self.n_calls, 1)  # agent-steps per VecEnv step
+        if (self.num_timesteps // per_call) % self.eval_freq != 0:
             return False
         return not self.evaluations_timesteps or self.num_timesteps > self.evaluations_timesteps[-1]
 
