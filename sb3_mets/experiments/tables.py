@@ -41,6 +41,8 @@ LABELS = {
     "gcla_mappo": "GCLA-MAPPO",
     "ets_mappo": "ETS-MAPPO",
     "ets_mappo_conv": "ETS-MAPPO (conv actor)",
+    "stee_mappo_masked": "STEE-MAPPO (masked)",
+    "ets_mappo_masked": "ETS-MAPPO (masked)",
     "ippo": "IPPO",
     "ippo_lstm": "IPPO-LSTM",
     "ippo_masked": "IPPO (masked)",

@@ -1,7 +1,8 @@
 """MAPPO and the paper's variants: ``mappo``, ``stee_mappo``, ``gcla_mappo``, ``ets_mappo`` (SPEC §5), and ours
-beside them: ``ets_mappo_conv`` (a convolutional LSFV branch in the actor)."""
+beside them: ``ets_mappo_conv`` (a convolutional LSFV branch in the actor), ``stee_mappo_masked`` and
+``ets_mappo_masked`` (the known-obstacle action masks)."""
 
-from sb3_mets.mappo.mappo import ETSMAPPO, GCLAMAPPO, MAPPO, STEEMAPPO, ETSMAPPOConv
+from sb3_mets.mappo.mappo import ETSMAPPO, GCLAMAPPO, MAPPO, STEEMAPPO, ETSMAPPOConv, ETSMAPPOMasked, STEEMAPPOMasked
 from sb3_mets.mappo.policies import MAPPOPolicy, MultiInputPolicy
 
 #: the four rows of SPEC §5 by name, and ours
@@ -11,6 +12,16 @@ MAPPO_VARIANTS = {
     "gcla_mappo": GCLAMAPPO,
     "ets_mappo": ETSMAPPO,
     "ets_mappo_conv": ETSMAPPOConv,
+    "stee_mappo_masked": STEEMAPPOMasked,
+    "ets_mappo_masked": ETSMAPPOMasked,
 }
 
-__all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO", "ETSMAPPOConv", "MAPPOPolicy", "MultiInputPolicy", "MAPPO_VARIANTS"]
+__all__ = [
+    "MAPPO",
+    "STEEMAPPO",
+    "GCLAMAPPO",
+    "ETSMAPPO",
+    "ETSMAPPOConv",
+    "STEEMAPPOMasked",
+    "ETSMAPPOMasked",
+    "MAPPOPolicy", "MultiInputPolicy", "MAPPO_VARIANTS"]

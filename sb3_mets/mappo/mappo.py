@@ -37,7 +37,15 @@ from sb3_mets.common.lsfv_conv import lsfv_window
 from sb3_mets.common.mets_model import METSModelMixin
 from sb3_mets.mappo.policies import MAPPOPolicy
 
-__all__ = ["MAPPO", "STEEMAPPO", "GCLAMAPPO", "ETSMAPPO", "ETSMAPPOConv", "actor_loss", "critic_loss", "approx_kl"]
+__all__ = [
+    "MAPPO",
+    "STEEMAPPO",
+    "GCLAMAPPO",
+    "ETSMAPPO",
+    "STEEMAPPOMasked",
+    "ETSMAPPOMasked",
+    "ETSMAPPOConv",
+    "actor_loss", "critic_loss", "approx_kl"]
 
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
@@ -112,7 +120,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     :param mask_known_obstacles: the actor never takes a move that the env's action masks forbid (one ending
         within ``d_safe`` of a known obstacle, ``env_method("action_masks")``, as sb3-contrib's MaskablePPO reads
         them): masked in rollouts, in training's log-probabilities and entropy, and in ``predict`` given
-        ``action_masks``. Off by default: the paper's rows are unmasked.
+        ``action_masks``. None: on for the masked rows (``*_masked``), off for the paper's rows.
     :param n_agents: UAVs per env copy (consecutive VecEnv slots); None: read from the METS env's config.
         A team critic (``policy_kwargs={"team_critic": True}``, the default) runs once per copy.
     """
@@ -124,6 +132,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     gcla: ClassVar[bool | None] = False
     #: default ``policy_kwargs["lsfv_conv_channels"]`` (0: the plain MLP actor of SPEC §5)
     default_lsfv_conv_channels: ClassVar[int] = 0
+    #: the masked rows (``stee_mappo_masked``, ``ets_mappo_masked``) always mask the env's forbidden moves
+    masked_row: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -147,7 +157,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         chunk_length: int = 10,
         noisy_rollouts: bool = True,
         target_kl: float | None = None,
-        mask_known_obstacles: bool = False,
+        mask_known_obstacles: bool | None = None,
         n_agents: int | None = None,
         stats_window_size: int = 100,
         tensorboard_log: str | None = None,
@@ -193,7 +203,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self.chunk_length = chunk_length
         self.noisy_rollouts = noisy_rollouts
         self.target_kl = target_kl
-        self.mask_known_obstacles = mask_known_obstacles
+        self.mask_known_obstacles = self.masked_row if mask_known_obstacles is None else mask_known_obstacles
         self._bind_mets_env(n_agents)
         self._check_values()
         if _init_setup_model:
@@ -209,6 +219,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             problems.append(f"n_epochs={self.n_epochs} must be >= 1")
         if self.critic_epochs < 1:
             problems.append(f"critic_epochs={self.critic_epochs} must be >= 1 or None")
+        if self.masked_row and not self.mask_known_obstacles:
+            problems.append("mask_known_obstacles=False is the unmasked row (the name without _masked)")
         if problems:
             raise ValueError(f"{type(self).__name__}: " + "; ".join(problems) + ".")
         if self.env is not None:
@@ -552,6 +564,19 @@ class ETSMAPPO(MAPPO):
 
     default_critic = STEEExtractor
     gcla = True
+
+
+class STEEMAPPOMasked(STEEMAPPO):
+    """``stee_mappo_masked``: STEE-MAPPO whose actor never takes a move ending within ``d_safe`` of a known
+    obstacle (``mask_known_obstacles``). Ours, beside the paper's rows: the env and its rules are the same."""
+
+    masked_row = True
+
+
+class ETSMAPPOMasked(ETSMAPPO):
+    """``ets_mappo_masked``: ETS-MAPPO with the known-obstacle masks of :class:`STEEMAPPOMasked`."""
+
+    masked_row = True
 
 
 class ETSMAPPOConv(ETSMAPPO):
