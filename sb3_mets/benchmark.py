@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.common.cli import StoreDict, parse_policy_kwargs
+from sb3_mets.common.cli import ArgumentParser, StoreDict, parse_policy_kwargs
 from sb3_mets.common.measure import bench_latency, machine_info
 
 
@@ -425,7 +425,7 @@ CORES = {"env": 1, "train": 2, "latency": 1, "soak": 1, "grid": 2}
 def build_parser() -> argparse.ArgumentParser:
     from sb3_mets.common.cli import algo_help
 
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.benchmark", description=__doc__.split("\n")[0])
+    parser = ArgumentParser(prog="python -m sb3_mets.benchmark", description=__doc__.split("\n")[0])
     parser.add_argument("which", choices=[*BENCHMARKS, "all"], help="what to measure")
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per figure (the median is reported)")

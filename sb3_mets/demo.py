@@ -13,7 +13,7 @@ import csv
 import os
 import sys
 
-from sb3_mets.common.cli import CLIError, StoreDict
+from sb3_mets.common.cli import ArgumentParser, CLIError, StoreDict
 from sb3_mets.common.runs import fly, load_policy, record_flight, report_lines
 from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
@@ -31,7 +31,7 @@ def run(policy: str, episodes: int, seed: int, out: str, env_kwargs: dict) -> li
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.demo", description=__doc__.split("\n")[0])
+    parser = ArgumentParser(prog="python -m sb3_mets.demo", description=__doc__.split("\n")[0])
     parser.add_argument("--policy", choices=sorted(PLANNERS), default="greedy_entropy", help="planner to run")
     parser.add_argument("--episodes", type=int, default=5, help="episodes to run (each seeded seed + i)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the first episode")

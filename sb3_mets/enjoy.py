@@ -5,8 +5,8 @@
     python -m sb3_mets.enjoy --algo greedy_entropy --no-render --episodes 20
 
 The scenario is the run's (from ``METS-v1/config.yml`` beside the model) updated by ``--env-kwargs``.
-Episode i is seeded ``seed + i``; the GIF shows the first. Loading a ``.zip`` unpickles code: load only models
-you trust.
+Episode i is seeded ``seed + i``; the GIF shows the first episode only (seed ``--seed``). Loading a ``.zip``
+unpickles code: load only models you trust.
 """
 
 from __future__ import annotations
@@ -14,15 +14,19 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
+from sb3_mets.common.cli import ArgumentParser, CLIError, add_policy_arguments, policy_from_arguments
 
 __all__ = ["build_parser", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
+    parser = ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
     add_policy_arguments(parser, episodes=5)
-    parser.add_argument("--gif", default=None, help="write the first episode as an animated GIF here")
+    parser.add_argument(
+        "--gif",
+        default=None,
+        help="write the first episode (seed --seed) as an animated GIF here; the others are flown, not drawn",
+    )
     parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
     return parser
 

@@ -9,8 +9,9 @@ Prints the mean ± std over the episodes of episode reward, coverage rate, colli
 searches again (Table 2), false alarms, the repeat ratio and the episode length, and writes
 ``PREFIX.csv`` (one row per metric: mean, std, and the 95% half-width of the mean), ``PREFIX_episodes.csv``
 (one row per episode) and ``PREFIX.json`` (all of it, with the scenario and the model). ``PREFIX``
-defaults to ``<run folder>/evaluation_seed<S>`` for a model and ``evaluation/<algo>_seed<S>`` for a
-planner (with the ``--env-kwargs`` appended). Episode i is seeded ``seed + i`` and actions are the most
+defaults to ``evaluation/<algo>_<run>_seed<S>`` under the current folder for a model of run folder ``<run>``,
+``evaluation/<algo>_seed<S>`` for a planner (with the ``--env-kwargs`` appended): the model's folder is only
+read. Episode i is seeded ``seed + i`` and actions are the most
 likely ones: the same command gives the same figures.
 """
 
@@ -20,26 +21,27 @@ import argparse
 import os
 import sys
 
-from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
+from sb3_mets.common.cli import ArgumentParser, CLIError, add_policy_arguments, policy_from_arguments
 
 __all__ = ["build_parser", "default_prefix", "main"]
 
 
 def default_prefix(algo: str, model_path: str | None, seed: int, env_kwargs: dict) -> str:
+    """``evaluation/ALGO[_RUN]_seedS[_key value...]`` under the current folder: reading a model never writes
+    beside it (a shipped ``trained_agents/`` stays as it was checked out). RUN: the model's run folder name."""
     suffix = "".join(f"_{k}{v}" for k, v in sorted(env_kwargs.items())).replace(" ", "").replace("/", "-")
-    if model_path is None:
-        return os.path.join("evaluation", f"{algo}_seed{seed}{suffix}")
-    return os.path.join(os.path.dirname(os.path.abspath(model_path)), f"evaluation_seed{seed}{suffix}")
+    run = "" if model_path is None else f"_{os.path.basename(os.path.dirname(os.path.abspath(model_path)))}"
+    return os.path.join("evaluation", f"{algo}{run}_seed{seed}{suffix}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.evaluate", description=__doc__.split("\n")[0])
+    parser = ArgumentParser(prog="python -m sb3_mets.evaluate", description=__doc__.split("\n")[0])
     add_policy_arguments(parser, episodes=20)
     parser.add_argument(
         "--out",
         default=None,
-        help="path prefix of the CSV and JSON files (default: the model's run folder/evaluation_seedS, or "
-        "evaluation/ALGO_seedS for a planner, with the --env-kwargs appended)",
+        help="path prefix of the CSV and JSON files (default: evaluation/ALGO_RUN_seedS under the current folder, "
+        "or evaluation/ALGO_seedS for a planner, with the --env-kwargs appended; the model's folder is only read)",
     )
     parser.add_argument(
         "--collisions",

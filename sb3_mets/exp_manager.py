@@ -22,12 +22,9 @@ rl_zoo3's is patched.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import tempfile
 import time
 import warnings
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -186,6 +183,35 @@ class METSExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------ hyperparameters
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
+        """The config's entry for this env, updated by an Optuna trial's values (``--trial-id``, trial 0 included),
+        then ``-params``; its env kwargs are the file's, updated by ``-params env_kwargs:...``, then ``--env-kwargs``,
+        then what the algorithm needs (the Zoo replaces them). Everything is checked before the hyperparameters
+        are printed and before any folder exists. Read here, not by rl_zoo3's (``yaml.safe_load`` of the file),
+        which cannot read a run's own ``config.yml`` (OrderedDicts, no env-id keys)."""
+        from collections import OrderedDict
+        from pprint import pprint
+
+        from sb3_mets.common.cli import shorter_path
+
+        entry = self._config_entry()
+        hyperparams = dict(entry)
+        if self.storage and self.study_name and self.trial_id is not None:
+            hyperparams.update(self.load_trial(self.storage, self.study_name, self.trial_id))
+        hyperparams.update(self.custom_hyperparams or {})
+        self._check_hyperparameter_keys(hyperparams)
+        params_env_kwargs = (self.custom_hyperparams or {}).get("env_kwargs") or {}
+        merged, eval_kwargs = self._merged_env_kwargs(entry.get("env_kwargs") or {}, params_env_kwargs)
+        hyperparams["env_kwargs"] = merged
+        saved = OrderedDict(sorted(hyperparams.items()))
+        if isinstance(hyperparams.get("policy_kwargs"), str):  # rl_zoo3 would eval() it: read literals only
+            hyperparams["policy_kwargs"] = parse_policy_kwargs(hyperparams["policy_kwargs"])
+        self.env_kwargs, self.eval_env_kwargs = {}, eval_kwargs  # the Zoo takes env_kwargs from the hyperparameters
+        print(f"Loading hyperparameters from: {shorter_path(self.config)}")
+        pprint(saved)
+        return hyperparams, saved
+
+    def _config_entry(self) -> dict[str, Any]:
+        """The ``-conf`` file's (or ``zoo_configs/ALGO.yml``'s) entry for this env id, else its ``default``."""
         if not os.path.isfile(self.config):
             raise CLIError(f"No hyperparameter file {self.config} for --algo {self.algo}; give one with -conf FILE.")
         content = self._read_config_file()
@@ -195,22 +221,14 @@ class METSExperimentManager(ExperimentManager):
         entry = content.get(key, content.get("default"))
         if not isinstance(entry, dict) or "n_timesteps" not in entry:
             raise CLIError(f"{self.config}: the {key!r} entry must be a mapping with at least n_timesteps.")
-        yaml_env_kwargs = entry.get("env_kwargs") or {}
-        if not isinstance(yaml_env_kwargs, dict):
-            raise CLIError(f"{self.config}: env_kwargs must be a mapping, got {yaml_env_kwargs!r}.")
-        # the command line updates the file's env_kwargs (the Zoo replaces them)
-        self.env_kwargs = {}  # so that the Zoo does not replace them
-        with self._zoo_format(content):
-            hyperparams, saved = super().read_hyperparameters()
-        if self.storage and self.study_name and self.trial_id == 0:  # rl_zoo3 skips trial 0 (``if trial_id:``)
-            trial = self.load_trial(self.storage, self.study_name, 0)
-            hyperparams.update({**trial, **(self.custom_hyperparams or {})})
-            saved.update({k: hyperparams[k] for k in trial})
-        self._check_hyperparameter_keys(hyperparams)
-        if isinstance(hyperparams.get("policy_kwargs"), str):  # rl_zoo3 would eval() it: read literals only
-            hyperparams["policy_kwargs"] = parse_policy_kwargs(hyperparams["policy_kwargs"])
-        # -params env_kwargs:... updates them as --env-kwargs does (super() took the file's or that value whole)
-        params_env_kwargs = (self.custom_hyperparams or {}).get("env_kwargs") or {}
+        if not isinstance(entry.get("env_kwargs") or {}, dict):
+            raise CLIError(f"{self.config}: env_kwargs must be a mapping, got {entry['env_kwargs']!r}.")
+        return entry
+
+    def _merged_env_kwargs(self, yaml_env_kwargs: dict[str, Any], params_env_kwargs: Any) -> tuple[dict, dict]:
+        """(training, evaluation) env kwargs: the config's, then ``-params env_kwargs:...`` (a string or a mapping),
+        then ``--env-kwargs`` (and ``--eval-env-kwargs`` for evaluation), then the algorithm's needs; each checked
+        by ``METSConfig`` (a ValueError naming a bad key or value)."""
         if isinstance(params_env_kwargs, str):
             params_env_kwargs = parse_policy_kwargs(params_env_kwargs, name="env_kwargs")
         if not isinstance(params_env_kwargs, dict):
@@ -218,19 +236,16 @@ class METSExperimentManager(ExperimentManager):
                 f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {params_env_kwargs!r}."
             )
         merged = {**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}
-        needs = ALGO_ENV_KWARGS.get(self.algo, {})
+        needs = {k: v for k, v in ALGO_ENV_KWARGS.get(self.algo, {}).items() if v is not None}
         for k, v in needs.items():
-            if k in merged and merged[k] != v and v is not None:
+            if k in merged and merged[k] != v:
                 raise CLIError(f"--algo {self.algo} runs with {k}={v}, but the env kwargs ask for {k}={merged[k]}.")
-        merged.update({k: v for k, v in needs.items() if v is not None})
-        eval_kwargs = {**merged, **(self._cli_eval_env_kwargs or {}), **{k: v for k, v in needs.items() if v is not None}}
+        merged.update(needs)
+        eval_kwargs = {**merged, **(self._cli_eval_env_kwargs or {}), **needs}
         for kw in (merged, eval_kwargs):
             config = METSConfig.from_kwargs(**kw)  # ValueError names a bad key or value, before any folder exists
         self.n_uavs = config.n_uavs
-        hyperparams["env_kwargs"] = merged
-        saved["env_kwargs"] = merged
-        self.eval_env_kwargs = eval_kwargs
-        return hyperparams, saved
+        return merged, eval_kwargs
 
     #: keys of a Zoo config entry that are the Zoo's (or ours), not the algorithm's
     _ZOO_KEYS = frozenset(
@@ -279,20 +294,6 @@ class METSExperimentManager(ExperimentManager):
         if isinstance(content, dict) and key not in content and "default" not in content and "n_timesteps" in content:
             content = {key: content}
         return content
-
-    @contextlib.contextmanager
-    def _zoo_format(self, content: dict[str, Any]) -> Iterator[None]:
-        """rl_zoo3's ``read_hyperparameters`` reads ``self.config`` with ``yaml.safe_load``: while it runs, point it
-        at ``content`` written in Zoo format (a temporary folder, removed after), then back at the user's file."""
-        original = self.config
-        with tempfile.TemporaryDirectory(prefix="sb3_mets_conf_") as folder:
-            self.config = os.path.join(folder, "config.yml")
-            with open(self.config, "w") as f:
-                yaml.safe_dump(content, f)
-            try:
-                yield
-            finally:
-                self.config = original
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -476,13 +477,19 @@ class METSExperimentManager(ExperimentManager):
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv):
         """rl_zoo3's (``-i``, ``--resume``), refusing a model made by another sb3_mets algorithm first."""
+        import zipfile
+
         from sb3_mets.common.mets_model import ALGO_RECORD, _saved_data, wrong_model_problem
 
+        flag = f"--resume {self.resume_run}: {self.trained_agent}" if self.resume_run else f"-i {self.trained_agent}"
         data = _saved_data(self.trained_agent)
         problem = wrong_model_problem(data, self.algo)
         if problem is not None:
-            raise CLIError(f"-i {self.trained_agent}: {problem[:-1]} (--algo {data[ALGO_RECORD]}).")
-        return super()._load_pretrained_agent(hyperparams, env)
+            raise CLIError(f"{flag}: {problem[:-1]} (--algo {data[ALGO_RECORD]}).")
+        try:
+            return super()._load_pretrained_agent(hyperparams, env)
+        except (ValueError, KeyError, zipfile.BadZipFile) as err:  # a zip that is not an SB3 model
+            raise CLIError(f"{flag} cannot be loaded as a {self.algo} model: {err}") from err
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         if self.resume_run is not None:  # the run's own config.yml and args.yml stay as they were

@@ -14,14 +14,14 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sb3_mets.common.cli import CLIError, add_policy_arguments, policy_from_arguments
+from sb3_mets.common.cli import ArgumentParser, CLIError, add_policy_arguments, policy_from_arguments
 from sb3_mets.common.onnx_export import export_actor, sample_observations
 
 __all__ = ["build_parser", "export_actor", "main"]
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.export", description=__doc__.split("\n")[0])
+    parser = ArgumentParser(prog="python -m sb3_mets.export", description=__doc__.split("\n")[0])
     add_policy_arguments(parser, episodes=None, planners=False)
     parser.add_argument("--out", default="actor.onnx", help="the ONNX file (its layout: the same name, .json)")
     parser.add_argument("--check", type=int, default=2000, help="observations to compare SB3 and ONNX Runtime on")

@@ -32,6 +32,7 @@ import argparse
 import os
 import signal
 import sys
+import zipfile
 
 import yaml
 
@@ -43,12 +44,18 @@ def build_parser() -> argparse.ArgumentParser:
     reused) with the same names and defaults, then ours. ``--algo``, ``--env``, ``--vec-env`` and
     ``--optimize-metric`` are checked by :func:`main` (clear messages naming what is allowed) instead of argparse
     ``choices``; their help lists the allowed values (the algorithms from ``sb3_mets.algos``)."""
-    from sb3_mets.common.cli import StoreDict, algo_help, env_help  # rl_zoo3's StoreDict eval()s the values
+    from sb3_mets.common.cli import (  # rl_zoo3's StoreDict eval()s the values
+        TORCH_THREADS,
+        ArgumentParser,
+        StoreDict,
+        algo_help,
+        env_help,
+    )
     from sb3_mets.envs.vec_env import VEC_ENV_KINDS
     from sb3_mets.hpo import OPTIMIZE_METRICS
 
-    p = argparse.ArgumentParser(prog="python -m sb3_mets.train", description=__doc__.split("\n")[0])
-    p.add_argument("--algo", default="ets_mappo", help=algo_help("algorithm", False))
+    p = ArgumentParser(prog="python -m sb3_mets.train", description=__doc__.split("\n")[0])
+    p.add_argument("--algo", default=None, help=algo_help("algorithm (required, unless --resume)", False))
     p.add_argument("--env", default="METS-v1", help=env_help())
     p.add_argument("-tb", "--tensorboard-log", default="", help="Tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", help="Path to a pretrained agent to continue training")
@@ -57,7 +64,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "-n", "--n-timesteps", default=-1, type=_budget, help="the training budget in agent-steps (default: the config's)"
     )
-    p.add_argument("--num-threads", default=-1, type=int, help="Number of threads for PyTorch (-1 to use default)")
+    p.add_argument(
+        "--num-threads",
+        default=TORCH_THREADS,
+        type=int,
+        help=f"threads for PyTorch (default {TORCH_THREADS}: these small networks gain little from more, and torch's "
+        "extra threads spin on a busy machine; 0 or -1: torch's default, one per core)",
+    )
     p.add_argument("--log-interval", default=-1, type=int, help="Override log interval (-1: no change, -2: no logging)")
     p.add_argument("--eval-freq", default=25000, type=int, help="Evaluate every n agent-steps (negative: never)")
     p.add_argument("--optimization-log-path", type=str, help="Folder for each trial's evaluations and best model")
@@ -87,7 +100,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict, help="Overwrite hyperparameters")
     p.add_argument("-conf", "--conf-file", type=str, default=None, help="Custom yaml file of hyperparameters")
     p.add_argument("-uuid", "--uuid", action="store_true", default=False, help="Ensure that the run has a unique ID")
-    p.add_argument("-P", "--progress", action="store_true", default=False, help="Display a progress bar")
+    p.add_argument(
+        "-P",
+        "--progress",
+        action="store_true",
+        default=False,
+        help="display a progress bar with the time left (on by default when stdout is a terminal)",
+    )
     ours = p.add_argument_group("sb3_mets")
     ours.add_argument("--vec-env", default="native", help=f"how the VecEnv is built; allowed: {', '.join(VEC_ENV_KINDS)}")
     ours.add_argument("--final-eval", default="0", help="fly the final model for N episodes and print their metrics")
@@ -124,6 +143,8 @@ def _problem(args: argparse.Namespace) -> str | None:
         return f"--env {env_id_problem(args.env)}"
     if trained and not (trained.endswith(".zip") and os.path.isfile(trained)):
         return f"-i {trained!r}: no such model file (a saved .zip is expected)."
+    if trained and not zipfile.is_zipfile(trained):
+        return f"-i {trained} is not a saved model (no zip file); allowed: a .zip written by a training."
     return None
 
 
@@ -142,8 +163,11 @@ def _resume_arguments(run: str) -> list[str]:
     for name in ("args.yml", "config.yml"):
         if not os.path.isfile(os.path.join(params, name)):
             raise CLIError(f"--resume {run!r}: no {name} in {params}; allowed: a run folder made by sb3_mets.train.")
-    if not os.path.isfile(os.path.join(run, "METS-v1.zip")):
+    model = os.path.join(run, "METS-v1.zip")
+    if not os.path.isfile(model):
         raise CLIError(f"--resume {run!r}: no saved model METS-v1.zip in it to continue from.")
+    if not zipfile.is_zipfile(model):
+        raise CLIError(f"--resume {run}: {model} is not a saved model (no zip file): the run cannot go on from it.")
     args = read_run_yaml(os.path.join(params, "args.yml"))
     out = ["--algo", str(args["algo"]), "--env", "METS-v1", "-conf", os.path.join(params, "config.yml")]
     flags = {
@@ -159,9 +183,13 @@ def _resume_arguments(run: str) -> list[str]:
         "log_interval": "--log-interval",
         "verbose": "--verbose",
     }
+    if isinstance(args.get("n_timesteps"), int) and args["n_timesteps"] <= 0:
+        del args["n_timesteps"]  # started without -n (recorded as rl_zoo3's -1): the config's budget
     for key, flag in flags.items():
         if args.get(key) is not None:
             out += [flag, str(args[key])]
+    if args.get("eval_env_kwargs"):
+        out += ["--eval-env-kwargs", *(f"{k}:{v!r}" for k, v in args["eval_env_kwargs"].items())]
     if args.get("tensorboard_log"):
         out += ["-tb", str(args["tensorboard_log"])]
     if args.get("save_replay_buffer"):
@@ -202,9 +230,9 @@ def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: 
     import uuid
 
     import numpy as np
-    import torch as th
     from stable_baselines3.common.utils import set_random_seed
 
+    from sb3_mets.common.cli import set_torch_threads
     from sb3_mets.exp_manager import METSExperimentManager
 
     for module in args.gym_packages:
@@ -212,8 +240,7 @@ def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: 
     if args.seed < 0:
         args.seed = np.random.randint(2**32 - 1, dtype="int64").item()
     set_random_seed(args.seed)
-    if args.num_threads > 0:
-        th.set_num_threads(args.num_threads)
+    set_torch_threads(args.num_threads)
     print("=" * 10, args.env, "=" * 10)
     print(f"Seed: {args.seed}")
     return METSExperimentManager(
@@ -251,7 +278,7 @@ def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: 
         no_optim_plots=args.no_optim_plots,
         device=args.device,
         config=args.conf_file,
-        show_progress=args.progress,
+        show_progress=args.progress or sys.stdout.isatty(),
         trial_id=args.trial_id,
         vec_env_kind=args.vec_env,
         resume_run=resume,
@@ -267,10 +294,33 @@ def _discard_empty_run(manager, resume: str | None) -> None:
         return
     if not any(name.endswith(".zip") for name in os.listdir(manager.save_path)):
         shutil.rmtree(manager.save_path, ignore_errors=True)
+        algo_folder = os.path.dirname(manager.save_path)  # logs/ALGO, if this run was all it held
+        if os.path.isdir(algo_folder) and not os.listdir(algo_folder):
+            os.rmdir(algo_folder)
 
 
 def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+def resume_command(run: str) -> str:
+    """The command that continues run folder ``run``, with the interpreter that runs this one."""
+    from sb3_mets.common.cli import shorter_path
+
+    return f"{shorter_path(sys.executable)} -m sb3_mets.train --resume {run}"
+
+
+def _no_algorithm(parser: argparse.ArgumentParser) -> int:
+    """``train`` without ``--algo``: its usage and the algorithms, not an hour of the default one."""
+    from sb3_mets.algos import ALGOS
+
+    parser.print_usage(sys.stderr)
+    print(
+        f"{parser.prog}: error: --algo is required (or --resume RUN_FOLDER); allowed: {', '.join(ALGOS)}.\n"
+        f"  e.g. {parser.prog} --algo ets_mappo -n 600000   (see: {parser.prog} --help)",
+        file=sys.stderr,
+    )
+    return 2
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -287,6 +337,8 @@ def main(argv: list[str] | None = None) -> int:
         except CLIError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
+    if args.algo is None:
+        return _no_algorithm(parser)
     problem = _problem(args)
     if problem:
         print(f"error: {problem}", file=sys.stderr)
@@ -310,7 +362,7 @@ def main(argv: list[str] | None = None) -> int:
         if manager.interrupted:
             print(
                 f"\nTraining interrupted; the model is saved in {manager.save_path}. Resume it with:\n"
-                f"  python -m sb3_mets.train --resume {manager.save_path}",
+                f"  {resume_command(manager.save_path)}",
                 file=sys.stderr,
             )
             return 130

@@ -6,6 +6,7 @@ import csv
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -67,8 +68,9 @@ def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
     # the scenario can be changed for a generalization test
     c = _evaluate(*args, "--env-kwargs", "max_steps:30", "n_targets:5", cwd=tmp_path)
     assert c.returncode == 0, c.stderr
-    prefix = tiny_model.parent / "evaluation_seed7_max_steps30_n_targets5"
+    prefix = tmp_path / "evaluation" / f"mappo_{tiny_model.parent.name}_seed7_max_steps30_n_targets5"
     _, data = _check_files(prefix, 3, 7)
+    assert not list(tiny_model.parent.glob("evaluation*"))  # nothing written beside the model
     assert data["summary"]["length"]["mean"] == 30 and data["env_kwargs"]["n_targets"] == 5
 
 
@@ -117,3 +119,27 @@ def test_fly_seeds_episode_i_with_seed_plus_i_whatever_the_batch():
         runs.MAX_COPIES = old
     rows = {r["metric"]: r for r in summary_rows(together)}
     assert rows["length"]["mean"] == 15 and rows["length"]["std"] == 0 and rows["length"]["episodes"] == 3
+
+
+def test_reading_a_shipped_agent_writes_nothing_into_it(tmp_path, monkeypatch, capsys):
+    """evaluate, enjoy and export of a model in trained_agents/ write into the user's folder (the current one,
+    or --out / --gif), never beside the model: the shipped folder stays as it was checked out."""
+    from sb3_mets import enjoy, evaluate, export
+
+    def _digest(folder):
+        return {p: p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+    shipped = Path(__file__).resolve().parent.parent / "trained_agents"
+    run = shipped / "runs" / "seed_1" / "mappo"
+    if not (run / "METS-v1_1" / "METS-v1.zip").is_file():
+        pytest.skip("no shipped mappo model in this checkout")
+    before = _digest(run)
+    monkeypatch.chdir(tmp_path)
+    pick = ["--algo", "mappo", "-f", str(shipped), "--exp-id", "1"]
+    assert evaluate.main([*pick, "--episodes", "1"]) == 0
+    assert enjoy.main([*pick, "--episodes", "1", "--gif", "flight.gif"]) == 0
+    assert export.main([*pick, "--check", "50"]) == 0
+    assert _digest(run) == before
+    written = sorted(p.name for p in (tmp_path / "evaluation").iterdir())
+    assert written == ["mappo_METS-v1_1_seed0.csv", "mappo_METS-v1_1_seed0.json", "mappo_METS-v1_1_seed0_episodes.csv"]
+    assert (tmp_path / "flight.gif").is_file() and (tmp_path / "actor.onnx").is_file()

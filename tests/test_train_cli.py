@@ -132,7 +132,7 @@ def test_continue_training_and_enjoy(trained):
         (["--algo", "mappo", "-i", "nope.zip"], "no such model file"),
         (["--algo", "mappo", "--vec-env", "subproc"], "--vec-env 'subproc' is invalid"),
         (["--algo", "mappo", "-conf", "badkey.yml"], "'n_epoch': not a hyperparameter of mappo"),
-        (["--algo", "mappo", "-i", "broken.zip"], "wasn't a zip-file"),
+        (["--algo", "mappo", "-i", "broken.zip"], "-i broken.zip is not a saved model (no zip file)"),
         (
             ["--algo", "ets_mappo", "-i", "logs/ets_mappo/METS-v1_1/METS-v1.zip", "--env-kwargs", "grid_size:[12,12]"],
             "grid_size 20×20 in the model vs 12×12 asked",

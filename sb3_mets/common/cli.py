@@ -3,11 +3,16 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+import os
+from typing import Any, NoReturn
 
 import yaml
 
 __all__ = [
+    "ArgumentParser",
+    "TORCH_THREADS",
+    "set_torch_threads",
+    "shorter_path",
     "StoreDict",
     "parse_env_kwargs",
     "parse_policy_kwargs",
@@ -21,6 +26,38 @@ __all__ = [
 
 class CLIError(Exception):
     """An expected user error: the CLI prints its message (no traceback) and exits non-zero."""
+
+
+#: torch threads of a training, an experiment's worker and a benchmark unless asked otherwise. These networks are
+#: small: on 2 cores a second thread gains about a tenth when the machine is quiet, and torch's waiting threads spin
+#: when another process is busy, which costs most of the speed (docs/PERFORMANCE.md, "A busy machine")
+TORCH_THREADS = 1
+
+
+def set_torch_threads(threads: int) -> int:
+    """``torch.set_num_threads(threads)`` for ``threads`` >= 1; torch's own default (one per core) for 0 or less.
+    Returns the threads torch uses."""
+    import torch
+
+    if threads > 0:
+        torch.set_num_threads(threads)
+    return torch.get_num_threads()
+
+
+def shorter_path(path: str) -> str:
+    """``path`` relative to the current folder where that is shorter (``.venv/bin/python``), else as given."""
+    try:
+        relative = os.path.relpath(path)
+    except ValueError:  # another drive (Windows)
+        return path
+    return relative if len(relative) < len(path) else path
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """argparse's parser whose errors are one line and a pointer to ``--help`` (not the whole usage block)."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n(see: {self.prog} --help)\n")
 
 
 def _parse_value(text: str) -> Any:

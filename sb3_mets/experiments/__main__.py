@@ -23,11 +23,11 @@ import sys
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from sb3_mets.common.cli import algo_help
+    from sb3_mets.common.cli import ArgumentParser, algo_help
     from sb3_mets.experiments.paper import DEFAULT_ALGOS, PLANNER_ORDER
     from sb3_mets.heuristics import PLANNERS
 
-    parser = argparse.ArgumentParser(prog="python -m sb3_mets.experiments", description=__doc__.split("\n")[0])
+    parser = ArgumentParser(prog="python -m sb3_mets.experiments", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("paper", help="the paper's protocol (SPEC §6)")
     p.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training (default: the paper's)")

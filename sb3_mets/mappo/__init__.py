@@ -24,4 +24,7 @@ __all__ = [
     "ETSMAPPOConv",
     "STEEMAPPOMasked",
     "ETSMAPPOMasked",
-    "MAPPOPolicy", "MultiInputPolicy", "MAPPO_VARIANTS"]
+    "MAPPOPolicy",
+    "MultiInputPolicy",
+    "MAPPO_VARIANTS",
+]

@@ -45,7 +45,10 @@ __all__ = [
     "STEEMAPPOMasked",
     "ETSMAPPOMasked",
     "ETSMAPPOConv",
-    "actor_loss", "critic_loss", "approx_kl"]
+    "actor_loss",
+    "critic_loss",
+    "approx_kl",
+]
 
 SelfMAPPO = TypeVar("SelfMAPPO", bound="MAPPO")
 
