@@ -4,7 +4,9 @@
 alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64, 256 copies), with the
 native VecEnv's resident memory at 256 copies (1 core).
 ``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
-zoo config, collection and updates together (2 cores).
+zoo config, collection and updates together (2 cores, ``--num-threads`` torch threads: train's default).
+``busy``: ets_mappo's training agent-steps per second with the default torch threads and with torch's own
+(one per core), quiet and beside one other busy process, in one run (2 cores; asked by name).
 ``grid``: wall time of 4 equal tiny trainings as tasks of a local Ray with 1 and with 2 workers (2 cores).
 ``soak``: 10,000 random episodes on the native VecEnv, resident memory sampled along the way (it must stay flat).
 ``latency``: decision time per UAV of a saved and loaded ETS-MAPPO actor, observation in, action out, for 3 to
@@ -19,6 +21,7 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -26,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.common.cli import ArgumentParser, StoreDict, parse_policy_kwargs
+from sb3_mets.common.cli import TORCH_THREADS, ArgumentParser, StoreDict, parse_policy_kwargs, set_torch_threads
 from sb3_mets.common.measure import bench_latency, machine_info
 
 
@@ -412,14 +415,53 @@ def run_grid_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[
     return rows
 
 
+def _busy_process() -> subprocess.Popen:
+    """Another process that keeps one core busy (a pure-Python loop), as a second job on a shared machine does."""
+    return subprocess.Popen([sys.executable, "-c", "while True: pass"])
+
+
+def run_busy_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("ets_mappo",)) -> list[dict]:
+    """Training agent-steps/s with the default torch threads (``TORCH_THREADS``) and with torch's own default (one
+    per core), on a quiet machine and beside one other busy process, in one run: what the default keeps of its
+    quiet speed when the machine is shared. Each case: the median of ``repeats`` runs of 2 rollouts."""
+    import torch
+
+    from sb3_mets.common.cli import TORCH_THREADS
+
+    cases = {"default": TORCH_THREADS, "torch's default": os.cpu_count() or 1}
+    rows = []
+    for algo in algos:
+        quiet = {}
+        for load in ("quiet", "busy"):
+            other = _busy_process() if load == "busy" else None
+            try:
+                for name, threads in cases.items():
+                    torch.set_num_threads(threads)
+                    rate, rates = bench_train(algo, repeats)
+                    quiet.setdefault(name, rate)
+                    row = {"benchmark": "busy", "path": f"{algo}/{load}/{name} threads", "threads": threads}
+                    rows.append({**row, "agent_steps_per_s": rate, "of_quiet": rate / quiet[name], "repeats": rates})
+                    print(
+                        f"  {algo}, {load}, {threads} thread(s) ({name}): {rate:,.0f} agent-steps/s, "
+                        f"{rate / quiet[name]:.2f} of quiet"
+                    )
+            finally:
+                if other is not None:
+                    other.kill()
+                    other.wait()
+    torch.set_num_threads(TORCH_THREADS)
+    return rows
+
+
 BENCHMARKS = {
     "env": run_env_benchmarks,
     "train": run_train_benchmarks,
+    "busy": run_busy_benchmarks,
     "latency": run_latency_benchmarks,
     "soak": run_soak_benchmarks,
     "grid": run_grid_benchmarks,
 }
-CORES = {"env": 1, "train": 2, "latency": 1, "soak": 1, "grid": 2}
+CORES = {"env": 1, "train": 2, "busy": 2, "latency": 1, "soak": 1, "grid": 2}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -437,6 +479,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--algo", nargs="*", default=None, help=algo_help("train: algorithms to time (default mappo ets_mappo)", False)
     )
     parser.add_argument("--episodes", type=int, default=10_000, help="soak: episodes to run")
+    parser.add_argument(
+        "--num-threads",
+        type=int,
+        default=TORCH_THREADS,
+        help=f"torch threads (default {TORCH_THREADS}, as train's; 0 or -1: torch's default; busy sets its own)",
+    )
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
     parser.add_argument(
         "-params",
@@ -470,13 +518,12 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[dict[str, Any]] = []
     pins = {}
     for name, bench in BENCHMARKS.items():
-        if args.which == name or (args.which == "all" and name != "grid"):  # grid needs ray: asked by name
-            import torch
-
+        if args.which == name or (args.which == "all" and name not in ("grid", "busy")):  # asked by name: grid
+            # needs ray, busy loads the machine on purpose
             cores = args.cores or CORES[name]
             pins[name] = _pin(cores)
-            torch.set_num_threads(cores)
-            print(f"[{name}] {pins[name]}, {cores} torch thread(s)")
+            threads = set_torch_threads(args.num_threads)
+            print(f"[{name}] {pins[name]}, {threads} torch thread(s)")
             if name == "train" and (args.algo or args.hyperparams):
                 algos = tuple(args.algo or ("mappo", "ets_mappo"))
                 rows += run_train_benchmarks(args.env_kwargs, args.seconds, args.repeats, algos, args.hyperparams)

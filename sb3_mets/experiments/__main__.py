@@ -64,12 +64,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.cli import CLIError
+    from sb3_mets.common.cli import TORCH_THREADS, CLIError, set_torch_threads
     from sb3_mets.experiments.jobs import Interrupted
     from sb3_mets.experiments.paper import run_paper
 
     parser = build_parser()
     args = parser.parse_args(argv)
+    set_torch_threads(TORCH_THREADS)  # the evaluations run in this process; each training is a subprocess
     try:
         result = run_paper(
             args.out,

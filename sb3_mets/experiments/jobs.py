@@ -15,6 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
+from sb3_mets.common.cli import TORCH_THREADS
 from sb3_mets.common.io import append_json, write_json
 
 __all__ = ["TrainJob", "EvalJob", "Interrupted", "run_local", "run_ray", "run_jobs"]
@@ -55,7 +56,7 @@ class TrainJob:
     eval_freq: int
     eval_episodes: int = 5
     params: tuple[str, ...] = ()
-    threads: int = 1
+    threads: int = TORCH_THREADS
 
     @property
     def folder(self) -> str:
