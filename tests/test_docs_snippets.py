@@ -16,7 +16,9 @@ Python blocks load). Budgets are shrunk, the snippets are not copied:
   (``experiments``), the benchmarks and ``enjoy``'s GIF (minutes each) are parsed only, and so is a command on
   a ``--model`` under ``experiments/`` (a results page's command on the outputs of the run it reports, which
   the repository does not keep). The repository's ``trained_agents/`` is linked into the blocks' folder, so
-  their commands on the committed models run on them (writing nothing there).
+  their commands on the committed models run on them (writing nothing there). A ``python -m sb3_mets.plots TOOL``
+  command (its flags past TOOL are the RL Zoo script's, which only the script's parser checks) runs as it is on
+  them, where the plots extra is installed, and the files its ``--save`` names are written.
 """
 
 from __future__ import annotations
@@ -83,7 +85,7 @@ def _bootstrap_job(job: str, extra: list[str]) -> tuple[str, list[str]] | None:
 
 
 def parser_of(module: str):
-    from sb3_mets import benchmark, demo, enjoy, evaluate, export, train
+    from sb3_mets import benchmark, demo, enjoy, evaluate, export, plots, train
     from sb3_mets.experiments import __main__ as experiments
 
     parsers = {
@@ -94,6 +96,7 @@ def parser_of(module: str):
         "sb3_mets.demo": demo.build_parser,
         "sb3_mets.benchmark": benchmark.build_parser,
         "sb3_mets.experiments": experiments.build_parser,
+        "sb3_mets.plots": plots.build_parser,
     }
     assert module in parsers, f"python -m {module}: no such sb3_mets CLI; allowed: {', '.join(parsers)}"
     return parsers[module]()
@@ -105,7 +108,10 @@ def check_command(module: str, argv: list[str]):
     from sb3_mets.envs import VEC_ENV_KINDS
 
     try:
-        args = parser_of(module).parse_args(argv)
+        if module == "sb3_mets.plots":  # past TOOL, the Zoo script's flags: its own parser checks them when run
+            args = parser_of(module).parse_known_args(argv)[0]
+        else:
+            args = parser_of(module).parse_args(argv)
     except SystemExit as err:
         pytest.fail(f"python -m {module} {shlex.join(argv)}: its parser refuses it (exit {err.code})")
     names = [*ALGOS, *PLANNERS]
@@ -117,7 +123,7 @@ def check_command(module: str, argv: list[str]):
         from sb3_mets.train import _problem
 
         assert args.vec_env in VEC_ENV_KINDS
-        problem = _problem(args)
+        problem = None if args.resume else _problem(args)  # --resume: the run's own flags, read when it runs
         assert problem is None or problem.startswith("-i "), f"python -m {module} {shlex.join(argv)}: {problem}"
     return args
 
@@ -125,6 +131,7 @@ def check_command(module: str, argv: list[str]):
 def run_command(module: str, argv: list[str], trained: set[str]) -> None:
     """Run a quick command with its budget shrunk (see the module docstring); parse the others only."""
     import importlib
+    import importlib.util
 
     check_command(module, argv)
     if module == "sb3_mets.train":
@@ -137,6 +144,14 @@ def run_command(module: str, argv: list[str], trained: set[str]) -> None:
         if model is not None and model.startswith("experiments/"):  # git-ignored run outputs: parsed only
             return
         argv = argv + RUN_FLAGS[module]
+    elif module == "sb3_mets.plots":
+        if importlib.util.find_spec("seaborn") is None or not pathlib.Path("trained_agents").is_dir():
+            return
+        rc = importlib.import_module(module).main(argv)
+        assert rc == 0, f"python -m {module} {shlex.join(argv)} exited {rc}"
+        args = parser_of(module).parse_known_args(argv)[0]
+        assert args.save is None or list(pathlib.Path().glob(f"{pathlib.Path(args.save).stem}*")), args.save
+        return
     else:
         return
     rc = importlib.import_module(module).main(argv)

@@ -45,13 +45,16 @@ def protocol(tmp_path_factory):
     return out
 
 
-def _zoo_plot(monkeypatch, main, *argv):
-    """Run an rl_zoo3 plotting entry point in this process; the figure it would show."""
+def _zoo_plot(monkeypatch, tool, *argv):
+    """Run an rl_zoo3 plotting script in this process, as ``sb3_mets.plots`` imports it; the figures it would show."""
     pytest.importorskip("seaborn", reason="the plots extra (pip install -e '.[plots]') is not installed")
     pytest.importorskip("pandas", reason="the plots extra (pip install -e '.[plots]') is not installed")
     pytest.importorskip("scipy", reason="the plots extra (pip install -e '.[plots]') is not installed")
     from matplotlib import pyplot as plt
 
+    from sb3_mets.plots import zoo_function
+
+    main = zoo_function(tool)
     shown = []
     monkeypatch.setattr(plt, "show", lambda *a, **k: shown.append(plt.gcf()))
     monkeypatch.setattr(sys, "argv", ["zoo", *argv])
@@ -70,20 +73,16 @@ def test_monitor_counts_agent_steps_as_the_budget_and_evaluations_do(logs):
 
 
 def test_plot_train_on_logs_in_agent_steps(logs, monkeypatch):
-    from rl_zoo3.plots.plot_train import plot_train
-
-    shown = _zoo_plot(monkeypatch, plot_train, "-a", "mappo", "-e", "METS-v1", "-f", str(logs / "logs"), "-w", "2")
+    shown = _zoo_plot(monkeypatch, "plot_train", "-a", "mappo", "-e", "METS-v1", "-f", str(logs / "logs"), "-w", "2")
     (line,) = shown[0].axes[0].get_lines()
     x = line.get_xdata()
     assert x[-1] == 1200 and np.all(np.diff(x) == 30)  # a copy's episode: 10 env steps of 3 UAVs, 30 agent-steps
 
 
 def test_all_plots_on_logs_and_on_the_protocols_runs(logs, protocol, monkeypatch, capsys, tmp_path):
-    from rl_zoo3.plots.all_plots import all_plots
-
     for folder, trials in ((logs / "logs", 1), (protocol, 2)):
         post = tmp_path / f"post{trials}"
-        _zoo_plot(monkeypatch, all_plots, "-a", "mappo", "-e", "METS-v1", "-f", str(folder), "--no-display", "-o", str(post))
+        _zoo_plot(monkeypatch, "all_plots", "-a", "mappo", "-e", "METS-v1", "-f", str(folder), "--no-display", "-o", str(post))
         table = capsys.readouterr().out
         assert "0.0 +/- 0.0" not in table
         with open(f"{post}.pkl", "rb") as f:
@@ -130,3 +129,104 @@ def test_the_zoo_links_survive_a_copy_of_the_tree(protocol, tmp_path):
     assert link.is_dir() and not link.is_symlink()
     TrainJob("mappo", 1, 1200, str(copy), eval_freq=300).link_zoo_run()
     assert link.is_symlink() and link.resolve() == (copy / "runs" / "seed_1" / "mappo" / "METS-v1_1").resolve()
+
+
+#: evaluation timesteps of three runs of 1200 agent-steps, evaluated every 300: run 2 was stopped at 390 and resumed,
+#: so that its evaluations count 300 from there (690, 990) and it has one evaluation fewer
+RESUMED = {1: [300, 600, 900, 1200], 2: [300, 690, 990], 3: [300, 600, 900, 1200]}
+
+
+@pytest.fixture
+def resumed_runs(tmp_path):
+    """``fake/mappo/METS-v1_S`` with the evaluations of :data:`RESUMED`: an evaluation's return is timesteps / 10
+    (run 3: 30 more), over 2 episodes."""
+    for seed, timesteps in RESUMED.items():
+        run = tmp_path / "fake" / "mappo" / f"METS-v1_{seed}"
+        run.mkdir(parents=True)
+        t = np.array(timesteps)
+        results = np.repeat((t / 10 + (30 if seed == 3 else 0))[:, None], 2, axis=1)
+        np.savez(run / "evaluations.npz", timesteps=t, results=results, ep_lengths=np.full_like(results, 30))
+    return tmp_path
+
+
+def _all_plots(folder, *flags):
+    return ["all_plots", "-a", "mappo", "-e", "METS-v1", "-f", str(folder), "-max", "1200", "-print", *flags]
+
+
+def _last_evaluation(table: str) -> str:
+    """The METS-v1 cell of the Zoo's table: mean +/- standard error of the runs' last evaluations."""
+    return next(line for line in table.splitlines() if line.startswith("|METS-v1")).split("|")[2].strip()
+
+
+def test_all_plots_merges_a_resumed_run_with_fewer_evaluations_given_min(resumed_runs, monkeypatch, capsys):
+    pytest.importorskip("seaborn", reason="the plots extra (pip install -e '.[plots]') is not installed")
+    from sb3_mets.plots import main
+
+    monkeypatch.chdir(resumed_runs)
+    post = resumed_runs / "post"
+    assert main(_all_plots("fake", "--save", "curves.png")) == 0  # no -min: the Zoo keeps the runs of most evaluations
+    out = capsys.readouterr().out
+    assert "METS-v1-MAPPO-fake: 2\n" in out and _last_evaluation(out) == "135 +/- 11"  # runs 1 and 3: (120 + 150) / 2
+    assert main(_all_plots("fake", "-min", "900", "-o", str(post), "--save", "curves.png")) == 0
+    out = capsys.readouterr().out
+    assert "METS-v1-MAPPO-fake: 3\n" in out and _last_evaluation(out) == "103 +/- 7"  # (90 + 99 + 120) / 3
+    assert "wrote curves.png" in out and (resumed_runs / "curves.png").stat().st_size > 0
+    with open(f"{post}.pkl", "rb") as f:
+        curve = pickle.load(f)["METS-v1"]["MAPPO-fake"]
+    assert curve["timesteps"].tolist() == [300, 690, 990]  # the run of fewest evaluations gives the x-axis
+    # each run's curve (in the Zoo's order of the folders): the others' evaluations nearest to those, 300, 600, 900
+    assert sorted(map(tuple, curve["mean_per_eval"].T.tolist())) == [(30, 60, 90), (30, 69, 99), (60, 90, 120)]
+
+
+def test_the_plots_write_an_image_without_a_display(resumed_runs):
+    pytest.importorskip("seaborn", reason="the plots extra (pip install -e '.[plots]') is not installed")
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")} | {"MPLBACKEND": "Agg"}
+    argv = [sys.executable, "-m", "sb3_mets.plots", *_all_plots("fake", "-min", "900", "--save", "out/curves.png")]
+    (resumed_runs / "out").mkdir()
+    proc = subprocess.run(argv, capture_output=True, text=True, cwd=resumed_runs, env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "METS-v1-MAPPO-fake: 3" in proc.stdout and "wrote out/curves.png" in proc.stdout
+    png = (resumed_runs / "out" / "curves.png").read_bytes()
+    assert png.startswith(b"\x89PNG\r\n\x1a\n") and len(png) > 10_000
+
+
+def test_no_display_and_no_file_asked_says_so(resumed_runs, monkeypatch, capsys):
+    pytest.importorskip("seaborn", reason="the plots extra (pip install -e '.[plots]') is not installed")
+    import matplotlib
+
+    from sb3_mets.plots import main
+
+    matplotlib.use("Agg")
+    monkeypatch.chdir(resumed_runs)
+    assert main(_all_plots("fake", "-min", "900")) == 0
+    err = capsys.readouterr().err.splitlines()
+    note = "sb3_mets.plots: matplotlib's backend is agg (no display): nothing shown; --save FILE.png writes the figures"
+    assert err[-1] == note
+    assert main(_all_plots("fake", "-min", "900", "--no-display")) == 0  # asked for no window: nothing to say
+    assert "no display" not in capsys.readouterr().err
+    assert sorted(p.name for p in resumed_runs.iterdir()) == ["fake"]
+
+
+def test_save_figures_names_each_of_several_by_its_label(tmp_path):
+    from matplotlib import pyplot as plt
+
+    from sb3_mets.plots import save_figures
+
+    plt.close("all")
+    plt.figure("Results METS-v1")
+    plt.figure("Sensitivity plot")
+    written = save_figures(str(tmp_path / "zoo.png"))
+    assert written == [str(tmp_path / "zoo_Results_METS-v1.png"), str(tmp_path / "zoo_Sensitivity_plot.png")]
+    assert all((tmp_path / name).stat().st_size > 0 for name in written) and plt.get_fignums() == []
+
+
+def test_plots_help_and_a_wrong_tool(capsys):
+    from sb3_mets.plots import main
+
+    assert main(["-h"]) == 0
+    assert "all_plots" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as exit_info:
+        main(["plot_everything"])
+    assert exit_info.value.code == 2 and "invalid choice" in capsys.readouterr().err

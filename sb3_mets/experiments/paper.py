@@ -110,9 +110,10 @@ def run_paper(
     abl = [a for a in ABLATION_ALGOS if a in learned]
     if extra:
         report(f"extra rows of Table 2, trained into {out} beside the protocol: {', '.join(extra)}")
-    tables = [*paper_tables(ev, order, abl, planners, extra), _training_times(order, done, budget, out)]
+    reliable, profile = _reliable(ev, [*order, *extra], planners, out, failures, report)
+    tables = [*paper_tables(ev, order, abl, planners, extra), *reliable, _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
-    figures = _figures(out, ev, order, abl, budget, latency_calls, failures, report)
+    figures = _figures(out, ev, order, abl, budget, latency_calls, failures, report) + profile
     _write_report(out, tables, figures, failures, budget, seeds, params)
     report(f"wrote {len(files)} table files and {len(figures)} figures under {out}; report: {out}/report.md")
     for f in failures:
@@ -217,6 +218,20 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
     if runs:
         table.add(["the protocol's wall time", "—"], {"minutes": (_wall_seconds(runs) / 60, None)})
     return table
+
+
+def _reliable(ev: Evaluations, rows, planners, out, failures, report) -> tuple[list[Table], list[str]]:
+    """Table 2's rows in reliable statistics (:mod:`sb3_mets.experiments.reliable`): the table ``table2_rliable``
+    and the figure ``performance_profile.png``; none without rliable (a line says which extra to install)."""
+    try:
+        from sb3_mets.experiments.reliable import paper_reliable
+
+        return paper_reliable(ev, rows, planners, out)
+    except ImportError as err:
+        report(f"no table2_rliable: {err}")
+    except Exception as err:  # noqa: BLE001 - the other tables are written even if this one fails
+        failures.append(f"table2_rliable: {err}")
+    return [], []
 
 
 def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, report) -> list[str]:

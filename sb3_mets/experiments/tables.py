@@ -52,10 +52,12 @@ LABELS = {
 }
 
 
-def _fmt(mean: float, spread: float | None) -> str:
+def _fmt(mean: float, spread: float | tuple[float, float] | None) -> str:
     if mean is None or (isinstance(mean, float) and math.isnan(mean)):
         return "—"
     digits = 2
+    if isinstance(spread, tuple):  # a confidence interval (low, high)
+        return f"{mean:.{digits}f} [{spread[0]:.{digits}f}, {spread[1]:.{digits}f}]"
     if spread is None or math.isnan(spread):
         return f"{mean:.{digits}f}"
     return f"{mean:.{digits}f} ± {spread:.{digits}f}"
@@ -66,7 +68,10 @@ class Table:
 
     ``paper``: the paper's figures for this table (:mod:`sb3_mets.experiments.paper_values`), by the row's first
     ``paper_keys`` key values as strings; each cell of such a row shows the paper's value beside it, in brackets
-    (and in a ``METRIC_paper`` CSV column)."""
+    (and in a ``METRIC_paper`` CSV column).
+
+    ``intervals``: the cells are (point, (low, high)), a confidence interval, shown as ``point [low, high]`` and
+    written as ``METRIC_low`` and ``METRIC_high`` CSV columns in place of ``METRIC_spread``."""
 
     def __init__(
         self,
@@ -77,12 +82,13 @@ class Table:
         note: str = "",
         paper: dict[tuple[str, ...], dict[str, float]] | None = None,
         paper_keys: int = 1,
+        intervals: bool = False,
     ) -> None:
         self.name, self.title, self.keys, self.metrics, self.note = name, title, keys, metrics, note
-        self.paper, self.paper_keys = paper or {}, paper_keys
-        self.rows: list[tuple[list[Any], dict[str, tuple[float, float | None]]]] = []
+        self.paper, self.paper_keys, self.intervals = paper or {}, paper_keys, intervals
+        self.rows: list[tuple[list[Any], dict[str, tuple[float, Any]]]] = []
 
-    def add(self, key_values: list[Any], cells: dict[str, tuple[float, float | None]]) -> None:
+    def add(self, key_values: list[Any], cells: dict[str, tuple[float, Any]]) -> None:
         self.rows.append((key_values, cells))
 
     def paper_row(self, key_values: list[Any]) -> dict[str, float]:
@@ -106,14 +112,19 @@ class Table:
     def write(self, folder: str) -> list[str]:
         fields = [k.lower().replace(" ", "_") for k in self.keys]
         for m in self.metrics:
-            fields += [m, f"{m}_spread"] + ([f"{m}_paper"] if self.paper else [])
+            fields += [m, *([f"{m}_low", f"{m}_high"] if self.intervals else [f"{m}_spread"])]
+            fields += [f"{m}_paper"] if self.paper else []
         rows = []
         for key_values, cells in self.rows:
             row = dict(zip(fields, key_values))
             paper = self.paper_row(key_values)
             for m in self.metrics:
                 mean, spread = cells.get(m, (math.nan, None))
-                row[m], row[f"{m}_spread"] = mean, spread
+                row[m] = mean
+                if self.intervals:
+                    row[f"{m}_low"], row[f"{m}_high"] = spread if isinstance(spread, tuple) else (None, None)
+                else:
+                    row[f"{m}_spread"] = spread
                 if self.paper:
                     row[f"{m}_paper"] = paper.get(m)
             rows.append(row)
