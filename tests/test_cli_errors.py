@@ -4,6 +4,7 @@ printed and before any folder is made; a bad model names its flag and path; the 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 import pytest
 
@@ -76,3 +77,12 @@ def test_the_log_names_the_config_file_and_the_budget_rounding(tmp_path, monkeyp
     )
     assert main(["--algo", "mappo", "-f", "logs", "-conf", "mine.yml", "--eval-freq", "-1"]) == 0
     assert "Loading hyperparameters from: mine.yml" in capsys.readouterr().out
+
+
+def test_enjoy_says_that_its_gif_draws_the_first_episode():
+    from sb3_mets.enjoy import build_parser
+
+    (gif,) = [a for a in build_parser()._actions if "--gif" in a.option_strings]
+    assert "first episode" in gif.help and "not drawn" in gif.help
+    usage = (Path(__file__).resolve().parents[1] / "docs" / "usage.md").read_text()
+    assert "`--gif` draws the first episode" in usage

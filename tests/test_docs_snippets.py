@@ -211,15 +211,17 @@ def test_code_blocks_run(doc, tmp_path, monkeypatch, capped_learning, one_torch_
                 command = sb3_mets_command(words)
                 if command is not None:
                     run_command(*command, trained)
-    if doc.name == "README.md":  # its snippets' budgets reached learn, and were capped there
-        assert {60_000, 20_000} <= set(capped_learning)
+    if doc.name in ("README.md", "usage.md"):  # their snippets' budgets reached learn, and were capped there
+        assert {"README.md": {60_000}, "usage.md": {60_000, 20_000}}[doc.name] <= set(capped_learning)
 
 
 def test_the_blocks_are_found():
     """The harness sees the README's blocks (a fence it missed would go untested)."""
-    blocks = code_blocks(ROOT / "README.md")
-    python = [code for language, code, _ in blocks if language == "python"]
+    readme, usage = code_blocks(ROOT / "README.md"), code_blocks(ROOT / "docs" / "usage.md")
+    python = [code for language, code, _ in usage if language == "python"]
     assert len(python) == 7 and "OnnxActor" in python[0] and "make_vec_env(8" in python[2]
+    assert [code for language, code, _ in readme if language == "python"][0].startswith("from sb3_mets import ETSMAPPO")
+    blocks = readme + usage
     commands = [sb3_mets_command(w) for language, code, _ in blocks if language == "bash" for w in shell_commands(code)]
     modules = {c[0] for c in commands if c}
     assert {"sb3_mets.train", "sb3_mets.enjoy", "sb3_mets.evaluate", "sb3_mets.export", "sb3_mets.experiments"} <= modules
