@@ -9,7 +9,7 @@ from sb3_mets.maddpg import MADDPG, MATD3
 from sb3_mets.mappo import MAPPO_VARIANTS
 from sb3_mets.qmix import QMIX
 
-#: the paper's baseline learners (SPEC §5): GCLA off
+#: the paper's baseline learners (Table 2; docs/environment.md, "Learners"): GCLA off
 BASELINES = {"iql": IQL, "qmix": QMIX, "maddpg": MADDPG, "matd3": MATD3}
 
 #: learners: name -> SB3 algorithm class (the independent PPOs are SB3's and sb3-contrib's own classes)

@@ -1,4 +1,5 @@
-"""The demo job: a planner's rollouts on METS-v1, the episode metrics of SPEC §4, and a picture.
+"""The demo job: a planner's rollouts on METS-v1, their episode metrics (docs/environment.md, "Reward and metrics")
+and a picture.
 
     python -m sb3_mets.demo --policy greedy_entropy --episodes 5 --seed 1 --out demo_output
 

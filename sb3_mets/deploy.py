@@ -8,7 +8,8 @@
     env = actor.make_env(64, seed=1000)         # the simulated env the actor reads (actor.json's scenario)
 
 The ``.onnx`` file holds only the network's graph and weights; unlike an SB3 ``.zip`` it runs no code
-when loaded. The layout JSON says how the observation is built (SPEC §3) and what the moves mean.
+when loaded. The layout JSON says how the observation is built (docs/environment.md, "Observation and state")
+and what the moves mean.
 """
 
 from __future__ import annotations

@@ -7,7 +7,7 @@ import os
 # One torch (OpenMP) thread per test process and per training it starts (they inherit the environment): the
 # suite runs two pytest workers on two cores, and a process with as many threads as cores, beside another
 # busy one, spends most of its time in threads waiting for each other on tensors this small (docs/PERFORMANCE.md,
-# "Threads on a shared machine"). Set before torch is imported.
+# "A busy machine"). Set before torch is imported.
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import matplotlib  # noqa: E402

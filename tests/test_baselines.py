@@ -1,4 +1,4 @@
-"""The baseline learners (IQL, QMIX, MADDPG, MATD3) and the planners (SPEC §5)."""
+"""The baseline learners (IQL, QMIX, MADDPG, MATD3) and the planners (docs/environment.md, "Learners")."""
 
 from __future__ import annotations
 

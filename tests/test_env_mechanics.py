@@ -1,4 +1,5 @@
-"""Each equation and rule of SPEC §2 against a hand computation, on crafted scenarios with set draws."""
+"""Each equation and rule of docs/environment.md, "One step" against a hand computation, on crafted scenarios
+with set draws."""
 
 from __future__ import annotations
 

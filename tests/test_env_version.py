@@ -145,7 +145,7 @@ def test_train_refuses_to_continue_a_metsv0_model(models, tmp_path):
     proc = _run("sb3_mets.train", "--algo", "mappo", "-i", str(models / "v0.zip"), "-f", "logs", "-n", "60", cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "trained on METS-v0, whose rules were retired" in proc.stderr
-    assert not any((tmp_path / "logs" / "mappo").iterdir())  # no empty run left
+    assert not (tmp_path / "logs" / "mappo").exists()  # no empty run nor algorithm folder left
 
 
 def test_env_version_problem():

@@ -1,4 +1,5 @@
-"""The batched target moves equal the one-at-a-time rule of SPEC §2 phase 5, also in crowded scenes."""
+"""The batched target moves equal the one-at-a-time rule of docs/environment.md, "One step", phase 5, also in
+crowded scenes."""
 
 from __future__ import annotations
 

@@ -1,4 +1,5 @@
-"""SPEC v2's rules (METS-v1), equation by equation, on hand-placed layouts with set draws (see conftest)."""
+"""METS-v1's rules (docs/environment.md, "Readings of the paper"), equation by equation, on hand-placed layouts
+with set draws (see conftest)."""
 
 from __future__ import annotations
 

@@ -1,10 +1,10 @@
-# ETS-MAPPO (the paper's method): STEE critic, GCLA on (SPEC §5). RL Zoo format: env-id keys, with a default.
-# Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
-# rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
-# 4 minibatches per rollout. On METS-v1 at 600,000 agent-steps neither the MAPPO study's best trial nor the
-# IPPO studies' best PPO values learn better (docs/RESULTS.md, "Tuning ETS-MAPPO"), nor does a gentler ascent
-# (ascent_rate 0.1) or a critic without pooling (pool 1); GCLA's ascent_steps and the critic's passes
-# (critic_epochs) are tuned.
+# ETS-MAPPO (the paper's method): STEE critic, GCLA on (docs/environment.md, "Learners"). RL Zoo format: env-id keys,
+# with a default. Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, docs/environment.md, "Protocol"),
+# actor and critic learning rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with
+# fewer epochs and 4 minibatches per rollout. On METS-v1 at 600,000 agent-steps neither the MAPPO study's best trial
+# nor the IPPO studies' best PPO values learn better (docs/tuning.md, "Tuning ETS-MAPPO"), nor does a gentler ascent
+# (ascent_rate 0.1) or a critic without pooling (pool 1); GCLA's ascent_steps and the critic's passes (critic_epochs)
+# are tuned.
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy
@@ -14,7 +14,7 @@ default: &default
   n_epochs: 5
   critic_epochs: 2         # the critic steps in the first 2 passes only: the STEE critic is most of the
                            # cost; ETS-MAPPO on METS-v1 learns as well or better at twice the speed
-                           # (docs/RESULTS.md, "Fewer critic passes")
+                           # (docs/tuning.md, "Fewer critic passes")
   learning_rate: !!float 5e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99
@@ -28,10 +28,10 @@ default: &default
   chunk_length: 10         # Y of Algorithm 1 (used by a recurrent critic)
   policy_kwargs: "dict(net_arch=[64, 64])"
   env_kwargs:
-    agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
+    agent_id: true         # one-hot UAV index in the observation: docs/environment.md, "Readings of the paper"
     gcla: true
     ascent_steps: 4        # GCLA's ascent lasts the targets' escape (escape_cells); the env's default 10 costs
-                           # coverage (docs/RESULTS.md, "Tuning ETS-MAPPO on METS-v1")
+                           # coverage (docs/tuning.md, "GCLA's `ascent_steps`")
 
 METS-v1:
   <<: *default

@@ -10,7 +10,7 @@ default: &default
   n_epochs: 5
   critic_epochs: 2         # the critic steps in the first 2 passes only: the STEE critic is most of the
                            # cost; ETS-MAPPO on METS-v1 learns as well or better at twice the speed
-                           # (docs/RESULTS.md, "Fewer critic passes")
+                           # (docs/tuning.md, "Fewer critic passes")
   learning_rate: !!float 5e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99
@@ -24,9 +24,9 @@ default: &default
   chunk_length: 10         # Y of Algorithm 1 (used by a recurrent critic)
   policy_kwargs: "dict(net_arch=[64, 64], lsfv_conv_channels=8)"
   env_kwargs:
-    agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
+    agent_id: true         # one-hot UAV index in the observation: docs/environment.md, "Readings of the paper"
     gcla: true
-    ascent_steps: 4        # as ets_mappo.yml (docs/RESULTS.md, "Tuning ETS-MAPPO on METS-v1")
+    ascent_steps: 4        # as ets_mappo.yml (docs/tuning.md, "GCLA's `ascent_steps`")
 
 METS-v1:
   <<: *default

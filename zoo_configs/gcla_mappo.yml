@@ -1,7 +1,7 @@
-# GCLA-MAPPO: MLP critic, GCLA on (SPEC §5). RL Zoo format: env-id keys, with a default.
-# Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
-# rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
-# 4 minibatches per rollout. On METS-v1 only GCLA's ascent_steps is tuned (below; docs/RESULTS.md).
+# GCLA-MAPPO: MLP critic, GCLA on (docs/environment.md, "Learners"). RL Zoo format: env-id keys, with a default. Table
+# 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, docs/environment.md, "Protocol"), actor and critic
+# learning rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and 4
+# minibatches per rollout. On METS-v1 only GCLA's ascent_steps is tuned (below; docs/tuning.md).
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy
@@ -10,7 +10,7 @@ default: &default
   batch_size: 1200         # agent-steps per minibatch (4 per rollout)
   n_epochs: 5
   critic_epochs: 2         # the critic steps in the first 2 passes only, as the STEE rows (the same update
-                           # for the four rows); on METS-v1 it learns as well (docs/RESULTS.md, "Fewer critic passes")
+                           # for the four rows); on METS-v1 it learns as well (docs/tuning.md, "Fewer critic passes")
   learning_rate: !!float 5e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99
@@ -24,10 +24,10 @@ default: &default
   chunk_length: 10         # Y of Algorithm 1 (used by a recurrent critic)
   policy_kwargs: "dict(net_arch=[64, 64])"
   env_kwargs:
-    agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
+    agent_id: true         # one-hot UAV index in the observation: docs/environment.md, "Readings of the paper"
     gcla: true
     ascent_steps: 4        # GCLA's ascent lasts the targets' escape (escape_cells); the env's default 10 costs
-                           # coverage (docs/RESULTS.md, "Tuning ETS-MAPPO on METS-v1")
+                           # coverage (docs/tuning.md, "GCLA's `ascent_steps`")
 
 METS-v1:
   <<: *default

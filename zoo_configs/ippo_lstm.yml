@@ -1,12 +1,12 @@
-# IPPO-LSTM: independent recurrent PPO, sb3-contrib's RecurrentPPO ("MlpLstmPolicy": an LSTM before the actor's
-# and the critic's MLPs) on each UAV's flat observation, one policy shared by the UAVs (every VecEnv slot is a
-# UAV), each slot's value from its own observation and LSTM state (no centralized critic).
-# RL Zoo format: env-id keys, with a default. Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps,
-# SPEC §6), hidden size 64 (the MLPs and the LSTM), discount 0.99. Tuned on METS-v1 (docs/algorithms.md,
-# "Tuning"): the learning rate, epochs, entropy coefficient and GAE lambda are the best trial of
-# studies/ippo_lstm_v1.log (-optimize, 300,000 agent-steps per trial, seed 7; the ippo studies' best too),
-# confirmed over seeds 1-3 at 600,000 agent-steps (docs/RESULTS.md); the rest is zoo_configs/mappo.yml's values
-# (the official MAPPO recipe's), in RecurrentPPO's keywords.
+# IPPO-LSTM: independent recurrent PPO, sb3-contrib's RecurrentPPO ("MlpLstmPolicy": an LSTM before the actor's and
+# the critic's MLPs) on each UAV's flat observation, one policy shared by the UAVs (every VecEnv slot is a UAV), each
+# slot's value from its own observation and LSTM state (no centralized critic). RL Zoo format: env-id keys, with a
+# default. Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, docs/environment.md, "Protocol"), hidden
+# size 64 (the MLPs and the LSTM), discount 0.99. Tuned on METS-v1 (docs/algorithms.md, "Tuning"): the learning rate,
+# epochs, entropy coefficient and GAE lambda are the best trial of studies/ippo_lstm_v1.log (-optimize, 300,000
+# agent-steps per trial, seed 7; the ippo studies' best too), confirmed over seeds 1-3 at 600,000 agent-steps
+# (docs/tuning.md); the rest is zoo_configs/mappo.yml's values (the official MAPPO recipe's), in RecurrentPPO's
+# keywords.
 default: &default
   n_timesteps: !!float 6e6
   policy: MlpLstmPolicy
@@ -23,7 +23,7 @@ default: &default
   max_grad_norm: 10.0      # mappo.yml
   policy_kwargs: "dict(net_arch=[64, 64], lstm_hidden_size=64)"  # Table 1: hidden 64 (LSTM, actor and critic)
   env_kwargs:
-    agent_id: true         # one-hot UAV index in the observation (shared policy; docs/environment.md)
+    agent_id: true         # one-hot UAV index (shared policy): docs/environment.md, "Readings of the paper"
     gcla: false
 
 METS-v1:

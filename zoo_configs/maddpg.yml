@@ -1,5 +1,5 @@
-# MADDPG on discrete moves (SPEC §5): shared Gumbel-softmax actor (hidden 64), a centralized critic on the
-# global state and the joint one-hot action, Polyak-averaged targets. RL Zoo format: env-id keys.
+# MADDPG on discrete moves (docs/environment.md, "Learners"): shared Gumbel-softmax actor (hidden 64), a centralized
+# critic on the global state and the joint one-hot action, Polyak-averaged targets. RL Zoo format: env-id keys.
 # Budgets count agent-steps (3 per env step); buffer_size and batch_size count joint (team) transitions.
 default: &default
   n_timesteps: !!float 6e6       # 2,000,000 env steps (Table 1)

@@ -1,8 +1,8 @@
-# MAPPO: MLP critic, GCLA off (SPEC §5). RL Zoo format: env-id keys, with a default.
-# Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, SPEC §6), actor and critic learning
-# rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and
-# 4 minibatches per rollout. The MAPPO study on METS-v1 (studies/mappo_v1.log: two trials at 600,000
-# agent-steps, the best 100.8) does not beat these values (100.3 over seeds 1-3; docs/RESULTS.md).
+# MAPPO: MLP critic, GCLA off (docs/environment.md, "Learners"). RL Zoo format: env-id keys, with a default. Table 1
+# gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, docs/environment.md, "Protocol"), actor and critic learning
+# rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and 4
+# minibatches per rollout. The MAPPO study on METS-v1 (studies/mappo_v1.log: two trials at 600,000 agent-steps, the
+# best 100.8) does not beat these values (100.25 over seeds 1-3; docs/tuning.md).
 default: &default
   n_timesteps: !!float 6e6
   policy: MAPPOPolicy
@@ -11,7 +11,7 @@ default: &default
   batch_size: 1200         # agent-steps per minibatch (4 per rollout)
   n_epochs: 5
   critic_epochs: 2         # the critic steps in the first 2 passes only, as the STEE rows (the same update
-                           # for the four rows); on METS-v1 it learns as well (docs/RESULTS.md, "Fewer critic passes")
+                           # for the four rows); on METS-v1 it learns as well (docs/tuning.md, "Fewer critic passes")
   learning_rate: !!float 5e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99
@@ -25,7 +25,7 @@ default: &default
   chunk_length: 10         # Y of Algorithm 1 (used by a recurrent critic)
   policy_kwargs: "dict(net_arch=[64, 64])"
   env_kwargs:
-    agent_id: true         # one-hot UAV index in the observation (docs/environment.md: why)
+    agent_id: true         # one-hot UAV index in the observation: docs/environment.md, "Readings of the paper"
     gcla: false
 
 METS-v1:

@@ -1,5 +1,5 @@
-# MATD3 on discrete moves (SPEC §5): MADDPG plus twin critics (min of the two), target policy smoothing
-# (clipped noise on the target logits) and delayed actor and target updates. RL Zoo format: env-id keys.
+# MATD3 on discrete moves (docs/environment.md, "Learners"): MADDPG plus twin critics (min of the two), target policy
+# smoothing (clipped noise on the target logits) and delayed actor and target updates. RL Zoo format: env-id keys.
 # Budgets count agent-steps (3 per env step); buffer_size and batch_size count joint (team) transitions.
 default: &default
   n_timesteps: !!float 6e6       # 2,000,000 env steps (Table 1)

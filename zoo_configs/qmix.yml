@@ -1,8 +1,8 @@
-# QMIX (SPEC §5): shared agent Q-network (hidden 64), monotonic mixer with hypernetworks on the global state,
-# double Q, target networks, ε-greedy annealing, replay. RL Zoo format: env-id keys, with a default.
-# Budgets count agent-steps (3 per env step); buffer_size and batch_size count joint (team) transitions.
-# On METS-v1 the Optuna study's best trial (studies/qmix_v1.log) tests as these values do over seeds 1-3 at
-# 600,000 agent-steps (117.5 against 117.0 reward; docs/algorithms.md, "Tuning the baselines"): they stay.
+# QMIX (docs/environment.md, "Learners"): shared agent Q-network (hidden 64), monotonic mixer with hypernetworks on
+# the global state, double Q, target networks, ε-greedy annealing, replay. RL Zoo format: env-id keys, with a default.
+# Budgets count agent-steps (3 per env step); buffer_size and batch_size count joint (team) transitions. On METS-v1
+# the Optuna study's best trial (studies/qmix_v1.log) tests as these values do over seeds 1-3 at 600,000 agent-steps
+# (117.5 against 117.0 reward; docs/algorithms.md, "Tuning the baselines"): they stay.
 default: &default
   n_timesteps: !!float 6e6       # 2,000,000 env steps (Table 1)
   policy: QMIXPolicy
@@ -25,7 +25,7 @@ default: &default
   double_q: true
   policy_kwargs: "dict(net_arch=[64, 64], mixer_embed_dim=32, hypernet_dim=64)"
   env_kwargs:
-    agent_id: true               # one-hot UAV index in the observation (shared network; docs/environment.md)
+    agent_id: true               # one-hot UAV index (shared network): docs/environment.md, "Readings of the paper"
     gcla: false
 
 METS-v1:

@@ -16,8 +16,9 @@ _LOGGED = tuple(k for k in METRIC_KEYS if k not in ("episode_reward", "length"))
 
 
 class METSMetricsCallback(BaseCallback):
-    """Logs the METS episode metrics (SPEC §4) beside SB3's ``rollout/ep_rew_mean``, and the budget in env
-    steps and episodes (SB3 counts agent-steps: one per UAV slot, SPEC §6).
+    """Logs the METS episode metrics (docs/environment.md, "Reward and metrics") beside SB3's
+    ``rollout/ep_rew_mean``, and the budget in env steps and episodes (SB3 counts agent-steps, one per UAV
+    slot: docs/environment.md, "Protocol").
 
     Reads ``model.ep_info_buffer``, which :class:`~sb3_mets.envs.vec_env.METSVecMonitor` fills with the
     metrics; records ``rollout/ep_<metric>_mean``, ``time/env_steps`` and ``time/episodes``.

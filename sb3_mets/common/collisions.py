@@ -1,4 +1,5 @@
-"""Why a policy collides: each UAV-step in collision (Eq. 5, SPEC §2) sorted by what the UAV knew and did.
+"""Why a policy collides: each UAV-step in collision (Eq. 5; docs/environment.md, "One step") sorted by what the
+UAV knew and did.
 
 ``python -m sb3_mets.evaluate ... --collisions`` prints it. A collision is *avoidable* when the UAV ends its move on
 a cell it knew, when it chose the move, to be within ``d_safe`` of an obstacle (one the action masks forbid, or

@@ -1,6 +1,6 @@
-"""Critic features extractors over the global state image (SPEC §3): the STEE network (§3.2.1) and a plain
-MLP. Both are SB3 ``BaseFeaturesExtractor`` classes, so they can be named in ``policy_kwargs``
-(``critic_extractor_class``) and reused by other learners.
+"""Critic features extractors over the global state image (docs/environment.md, "Observation and state"): the
+STEE network (§3.2.1) and a plain MLP. Both are SB3 ``BaseFeaturesExtractor`` classes, so they can be named in
+``policy_kwargs`` (``critic_extractor_class``) and reused by other learners.
 
 A recurrent extractor takes its state beside the observations: ``forward(obs, state, episode_starts)``
 returns ``(features, new_state)``; ``initial_state(n)`` gives the zero state and ``state_shape`` its
@@ -26,7 +26,7 @@ class StateMLPExtractor(BaseFeaturesExtractor):
     """The MAPPO critic's body: feature normalization (LayerNorm) of the flattened state, then an MLP.
 
     :param observation_space: the state image space (C, N_x, N_y)
-    :param net_arch: hidden layer sizes (SPEC §5: [64, 64])
+    :param net_arch: hidden layer sizes (Table 1's hidden size 64: [64, 64])
     """
 
     state_shape = None

@@ -54,10 +54,11 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
     :param max_grad_norm: gradient-norm clip
     :param bootstrap_time_limit: treat the time-limit end of an episode as a truncation and bootstrap from the
         value of its last state (SB3's convention); None: only for a learner that does not read the global state.
-        The state holds the fraction of time left (SPEC §3), so for a value of the state the horizon is part of
-        the task: the last state is then a true terminal state. Bootstrapping from it would ask the network for
-        the value of a state it is never trained on (no transition starts there), an estimate nothing corrects;
-        measured on QMIX, that let Q_tot grow without bound and the greedy policy collapse (docs/algorithms.md).
+        The state holds the fraction of time left (docs/environment.md, "Observation and state"), so for a
+        value of the state the horizon is part of the task: the last state is then a true terminal state.
+        Bootstrapping from it would ask the network for the value of a state it is never trained on (no
+        transition starts there), an estimate nothing corrects; measured on QMIX, that let Q_tot grow without
+        bound and the greedy policy collapse (docs/algorithms.md).
     :param reward_scale: the learner sees rewards multiplied by this (its values are in those units; acting
         and evaluation are unchanged)
     :param n_agents: UAVs per env copy; None: read from the METS env's config

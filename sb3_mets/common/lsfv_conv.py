@@ -1,5 +1,6 @@
-"""A convolutional actor body over the UAV's flat observation: the MLP of SPEC §5 beside convolutional features
-of the LSFV window (D_t of Eq. 9). Ours, not the paper's: ``ets_mappo_conv`` (docs/algorithms.md).
+"""A convolutional actor body over the UAV's flat observation: the MLP actor (docs/environment.md, "Learners")
+beside convolutional features of the LSFV window (D_t of Eq. 9). Ours, not the paper's: ``ets_mappo_conv``
+(docs/algorithms.md).
 
 Why: a collision is an obstacle within ``d_safe`` of the cell a move ends on, a local pattern of the window
 (the obstacle's −1 entries around the move's cell). A convolution sees that pattern at every offset with one

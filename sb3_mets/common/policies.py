@@ -50,7 +50,7 @@ class ObsActorMixin:
 
 class SharedAgentPolicy(ObsActorMixin, BasePolicy):
     """What the off-policy learners' policies share: one network for every UAV (``n_agents`` per team) on its
-    flat observation, hidden sizes ``net_arch`` (SPEC §5: [64, 64]), optionally LayerNorm on the input, and
+    flat observation, hidden sizes ``net_arch`` (Table 1's hidden size 64: [64, 64]), optionally LayerNorm on the input, and
     Adam with ``foreach`` (one fused update; torch's CPU default is a loop over the parameters)."""
 
     def __init__(

@@ -1,5 +1,5 @@
 """Runs of a policy on METS-v1: load a model or planner by name and scenario, fly episodes on the batched VecEnv,
-summarise their METS metrics (SPEC §4).
+summarise their METS metrics (docs/environment.md, "Reward and metrics").
 
 This is the library behind ``enjoy``, ``evaluate``, ``export``, ``demo``, the training's final evaluation, the
 evaluation callbacks, Optuna trials and the experiment protocol:

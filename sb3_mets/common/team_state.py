@@ -1,4 +1,4 @@
-"""The team's global state image from a UAV's agent-specific one (SPEC §3; the planes of
+"""The team's global state image from a UAV's agent-specific one (docs/environment.md, "Observation and state"; the planes of
 :mod:`sb3_mets.envs.layout`)."""
 
 from __future__ import annotations

@@ -37,7 +37,7 @@ class METSBatchEnv:
 
     Time-limit ends are reported as SB3 expects (``done`` with ``info["TimeLimit.truncated"] = True`` and
     ``info["terminal_observation"]``), the copy is reset at once, and the done slots' infos carry the
-    episode metrics of SPEC §4. ``get_attr``/``env_method`` act on per-copy views
+    episode metrics (docs/environment.md, "Reward and metrics"). ``get_attr``/``env_method`` act on per-copy views
     (:class:`~sb3_mets.envs.core.CopyView`: ``belief_map``, ``metrics()``, ``config``, ...), one per slot.
 
     :param n_copies: env copies

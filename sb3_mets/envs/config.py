@@ -1,4 +1,4 @@
-"""The METS-v1 scenario configuration: paper defaults (SPEC §1) and validation."""
+"""The METS-v1 scenario configuration: defaults and validation (docs/environment.md, "The scenario")."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def _is_real(value: Any) -> bool:
 
 @dataclass(frozen=True)
 class METSConfig:
-    """Every value of a METS scenario. Defaults are the paper's (§4.1, Table 1) as fixed by SPEC §1.
+    """Every value of a METS scenario. Defaults: the paper's (§4.1, Table 1), else ours (docs/environment.md, "The scenario").
 
     Distances are in cells (``cell_size_m`` metres each). Build one with ``METSConfig(**kwargs)`` or
     :meth:`from_kwargs`; an impossible value raises ``ValueError`` naming the key, the value and what
@@ -114,7 +114,8 @@ class METSConfig:
 
     @property
     def state_channels(self) -> int:
-        """Planes of the agent-specific global state image (SPEC §3; their names: :class:`StateLayout`)."""
+        """Planes of the agent-specific global state image (docs/environment.md, "Observation and state"; their
+        names: :class:`StateLayout`)."""
         return StateLayout.of(self).n_planes
 
     # ------------------------------------------------------------------ validation

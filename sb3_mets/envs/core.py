@@ -1,7 +1,9 @@
-"""The METS simulation core (SPEC §1–§4), batched over a leading axis of env copies.
+"""The METS simulation core (docs/environment.md, "The scenario" to "Reward and metrics"), batched over a leading
+axis of env copies.
 
 One :class:`METSCore` holds ``n_copies`` independent scenarios in arrays shaped ``(n_copies, ...)`` and
-steps them all at once; :meth:`METSCore.step` runs the six phases of SPEC §2, one method each. Its
+steps them all at once; :meth:`METSCore.step` runs the six phases of docs/environment.md, "One step", one
+method each. Its
 parts own their arrays: :class:`~sb3_mets.envs.tepm.TEPM` the belief map and what the observations read
 from it, :class:`~sb3_mets.envs.obstacles.ObstacleMaps` the obstacles (true, known, collision),
 :class:`~sb3_mets.envs.targets.EscapeTargets` the targets, their escapes and searches,
@@ -39,7 +41,7 @@ __all__ = [
     "zone_matrix",
 ]
 
-#: episode metrics of SPEC §4, in the order they are reported
+#: the episode metrics (docs/environment.md, "Reward and metrics"), in the order they are reported
 METRIC_KEYS = (
     "episode_reward",
     "coverage_rate",
@@ -73,7 +75,7 @@ def check_actions(actions, shape: tuple[int, ...], meaning: str) -> np.ndarray:
 
 
 class METSCore:
-    """``n_copies`` METS scenarios stepped together (SPEC §1–§4).
+    """``n_copies`` METS scenarios stepped together (docs/environment.md, "The scenario" to "Reward and metrics").
 
     Each copy draws, at every step, ``n_uavs × disc`` scan values (UAV-major, disc order), then ``n_targets``
     flee values and ``n_targets`` direction values, whatever happens in it (:class:`StepDraws`).
@@ -193,7 +195,7 @@ class METSCore:
         self.targets.refresh_reports(idx)
         self.tepm.redraw_lsfv(idx)
 
-    # ------------------------------------------------------------------ one step (SPEC §2)
+    # ------------------------------------------------------------------ one step (docs/environment.md, "One step")
     def check_actions(self, actions) -> np.ndarray:
         """Validate a batch of actions, shape (n_copies, n_uavs), integers in [0, 8]; returns an int array."""
         return check_actions(actions, (self.n_copies, self.n_uavs), "(copies, UAVs)")
@@ -224,10 +226,11 @@ class METSCore:
         return self.obstacles.collide.reshape(-1)[self.uav_cell + self._row_start]
 
     def _local_ascent(self) -> np.ndarray | None:
-        """Phase 2 (GCLA, §3.2.2, Eq. 15 as SPEC §2 reads it): for ``ascent_steps`` steps after target j's
-        first search at cell c, every cell within Chebyshev distance n_c of c relaxes towards the maximum
-        uncertainty, b ← p_max + (b − p_max) · e^(−τ·k), k the steps since that search. Several active
-        ascents apply one after another in target order. Returns the flat cells changed (None: none)."""
+        """Phase 2 (GCLA, §3.2.2, Eq. 15 as docs/environment.md, "Readings of the paper" reads it): for
+        ``ascent_steps`` steps after target j's first search at cell c, every cell within Chebyshev distance
+        n_c of c relaxes towards the maximum uncertainty, b ← p_max + (b − p_max) · e^(−τ·k), k the steps since
+        that search. Several active ascents apply one after another in target order. Returns the flat cells
+        changed (None: none)."""
         cfg, tg = self.config, self.targets
         if not cfg.gcla or cfg.ascent_steps == 0 or not tg.found.any():
             return None
@@ -301,7 +304,7 @@ class METSCore:
         self.ep_collisions += n_coll
         return reward
 
-    # ------------------------------------------------------------------ observations (SPEC §3)
+    # ---------------------------------------------- observations (docs/environment.md, "Observation and state")
     def observations(self) -> np.ndarray:
         """Flat observation of every UAV, (n_copies, n_uavs, obs_size) float32 (Eq. 9; Eq. 16 with GCLA), in
         the parts of :class:`~sb3_mets.envs.layout.ObservationLayout`."""
@@ -313,7 +316,7 @@ class METSCore:
             out[:, :, sl["zones"]] = (self.tepm.entropy[:, :C] @ self.geometry.zones)[:, None, :]
         loc = self.uav_xy.reshape(B, 2 * U) * self._loc_scale
         out[:, :, self._loc_slice] = loc[:, self._loc_columns]
-        if "agent_id" in sl:  # one-hot agent index (ours, off by default; see docs/environment.md)
+        if "agent_id" in sl:  # one-hot agent index (ours, off by default: docs/environment.md, "Readings of the paper")
             out[:, :, sl["agent_id"]] = np.eye(U, dtype=np.float32)
         return out
 
@@ -343,9 +346,10 @@ class METSCore:
         return out.reshape(B, layout.n_planes, self.nx, self.ny)
 
     def agent_states(self) -> np.ndarray:
-        """Agent-specific global state images, (n_copies, n_uavs, planes, N_x, N_y) float32 (SPEC §3), in the
-        planes of :class:`~sb3_mets.envs.layout.StateLayout`: ``this_uav`` and ``other_uavs`` differ per UAV.
-        Values lie in [0, 1]."""
+        """Agent-specific global state images, (n_copies, n_uavs, planes, N_x, N_y) float32
+        (docs/environment.md, "Observation and state"), in the planes of
+        :class:`~sb3_mets.envs.layout.StateLayout`: ``this_uav`` and ``other_uavs`` differ per UAV. Values lie
+        in [0, 1]."""
         B, U, C, layout = self.n_copies, self.n_uavs, self.n_cells, self.state_layout
         out = np.empty((B, U, layout.n_planes, C), dtype=np.float32)
         self._fill_map_planes(out, layout)
@@ -369,7 +373,7 @@ class METSCore:
 
     # ------------------------------------------------------------------ metrics and views
     def metrics(self, i: int) -> dict[str, float]:
-        """The episode metrics of SPEC §4 for copy ``i`` so far."""
+        """The episode metrics (docs/environment.md, "Reward and metrics") of copy ``i`` so far."""
         return self.metrics_of(np.array([i]))[0]
 
     def metrics_of(self, idx: np.ndarray) -> list[dict[str, float]]:
@@ -471,7 +475,7 @@ class CopyViews:
         return int(self.core.t[self.copy_index])
 
     def metrics(self) -> dict[str, float]:
-        """The episode metrics of SPEC §4 so far."""
+        """The episode metrics (docs/environment.md, "Reward and metrics") so far."""
         return self.core.metrics(self.copy_index)
 
     def action_masks(self) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""The grid's geometry: cells, moves and the neighbourhoods of SPEC §1–§2, as look-up tables.
+"""The grid's geometry: cells, moves and neighbourhoods (docs/environment.md, "The scenario" and "One step"), as
+look-up tables.
 
 Cells are addressed by a flat index ``x * N_y + y``. Every per-cell array of the core has one extra "sink"
 column at index ``N_x * N_y``: the neighbourhood tables map off-map cells there, so that disc and window

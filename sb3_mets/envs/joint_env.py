@@ -21,7 +21,8 @@ __all__ = ["METSJointEnv"]
 
 
 class METSJointEnv(gym.Env):
-    """The whole UAV team as one Gymnasium agent. Keyword arguments are METS config values (SPEC §1)."""
+    """The whole UAV team as one Gymnasium agent. Keyword arguments are METS config values
+    (docs/environment.md, "The scenario")."""
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
 

@@ -1,4 +1,4 @@
-"""The observation and global-state layouts (SPEC §3), written once.
+"""The observation and global-state layouts (docs/environment.md, "Observation and state"), written once.
 
 Every reader of an observation or a state image takes its parts from here: the env that writes them,
 the planners that read the belief map and the LSFV, export's ``actor.json``, and the learners' critics
@@ -6,7 +6,7 @@ and mixers that read the state planes.
 
 >>> layout = ObservationLayout.of(METSConfig(gcla=True))
 >>> layout.size, layout["lsfv"]
-(499, slice(400, 481, None))
+(496, slice(400, 481, None))
 >>> StateLayout.of(METSConfig()).index("known_obstacles")
 2
 """
@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 __all__ = ["ObservationLayout", "StateLayout", "STATE_PLANES", "TEAM_PLANES"]
 
-#: the agent-specific state image's planes, in order (SPEC §3); ``true_targets`` only with ``privileged_state``
+#: the agent-specific state image's planes, in order (docs/environment.md, "Observation and state");
+#: ``true_targets`` only with ``privileged_state``
 STATE_PLANES = ("belief", "entropy", "known_obstacles", "this_uav", "other_uavs", "scanned", "time_left", "true_targets")
 #: the team's state (the same for every UAV of a team): "this UAV" and "the other UAVs" as one ``uavs`` plane
 TEAM_PLANES = ("belief", "entropy", "known_obstacles", "uavs", "scanned", "time_left", "true_targets")
@@ -77,9 +78,9 @@ class ObservationLayout:
 
 @dataclass(frozen=True)
 class StateLayout:
-    """The planes of a state image (N_x × N_y each), in order: the agent-specific image of SPEC §3
-    (:data:`STATE_PLANES`) or the team's (:data:`TEAM_PLANES`, see :func:`sb3_mets.common.team_state.team_state`).
-    Every plane lies in [0, 1]."""
+    """The planes of a state image (N_x × N_y each), in order: the agent-specific image (:data:`STATE_PLANES`)
+    or the team's (:data:`TEAM_PLANES`, see :func:`sb3_mets.common.team_state.team_state`) of
+    docs/environment.md, "Observation and state". Every plane lies in [0, 1]."""
 
     planes: tuple[str, ...]
 

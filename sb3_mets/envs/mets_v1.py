@@ -40,7 +40,8 @@ def state_space_for(config: METSConfig) -> spaces.Box:
 
 
 class METSParallelEnv(CopyViews, ParallelEnv):
-    """N_u UAVs search a grid for targets that flee when they notice a UAV (SPEC §1–§4).
+    """N_u UAVs search a grid for targets that flee when they notice a UAV (docs/environment.md, "The scenario"
+    to "Reward and metrics").
 
     Read-only views for tests and tools (``belief_map``, ``uav_cells``, ``target_cells``, ...,
     ``metrics()``) come from :class:`~sb3_mets.envs.core.CopyViews`.
@@ -133,7 +134,8 @@ class METSParallelEnv(CopyViews, ParallelEnv):
         return self.action_masks()[self.agent_name_mapping[agent]]
 
     def state(self) -> np.ndarray:
-        """The global state (SPEC §3): shared planes, see :meth:`METSCore.shared_state`."""
+        """The global state (docs/environment.md, "Observation and state"): the team's planes, see
+        :meth:`METSCore.shared_state`."""
         return self.core.shared_state()[0]
 
     def _snapshot(self) -> tuple[np.ndarray, np.ndarray]:
@@ -165,7 +167,8 @@ def raw_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
 
 
 def parallel_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
-    """The METS-v1 parallel env, made from config keywords (SPEC §1), e.g. ``parallel_env(gcla=True)``."""
+    """The METS-v1 parallel env, made from config keywords (docs/environment.md, "The scenario"), e.g.
+    ``parallel_env(gcla=True)``."""
     return raw_env(render_mode=render_mode, **kwargs)
 
 

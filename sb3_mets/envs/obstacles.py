@@ -15,8 +15,8 @@ class ObstacleMaps:
     ``true``: an obstacle stands there (the sink too: it reads as one in the LSFV); ``collide``: a UAV there is
     within ``d_safe`` of an obstacle (Eq. 5); ``known``: the UAVs have sensed it (the sink is known);
     ``known_unsafe``: a UAV there would be within ``d_safe`` of a known obstacle (the action masks). A UAV
-    senses the obstacles within its LSFV window (SPEC §2 phase 3); :meth:`discover` finds them with bit
-    masks: each cell holds the mask of the obstacles whose window holds it (one 64-bit word per 64
+    senses the obstacles within its LSFV window (docs/environment.md, "One step", phase 3); :meth:`discover`
+    finds them with bit masks: each cell holds the mask of the obstacles whose window holds it (one 64-bit word per 64
     obstacles, made when the obstacles are placed), each copy the mask of its obstacles not yet known, and
     a UAV finds ``mask(its cell) & unknown`` — a few operations on (copies, UAVs) words, whatever the batch.
     """

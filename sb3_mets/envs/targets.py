@@ -1,5 +1,5 @@
-"""The escape targets of every copy: where they stand, their escapes (SPEC §2 phase 5), what a scan of their
-cells reports (phase 3), and their searches (phase 4)."""
+"""The escape targets of every copy: where they stand, their escapes (docs/environment.md, "One step", phase 5),
+what a scan of their cells reports (phase 3), and their searches (phase 4)."""
 
 from __future__ import annotations
 
@@ -46,8 +46,9 @@ class EscapeTargets:
         self._moved = np.zeros((B, T), dtype=bool)  # has moved in its present escape
         self.escaped = np.zeros(B, dtype=np.int64)
         self.first_before_escape = np.zeros(B, dtype=np.int64)  # first searches of targets yet to start an escape
-        # the payload (SPEC §2 phase 3): truthful scans, or with sensor_noise right with probability p; over an
-        # escaping target a report of "target" with escape_detect_prob (its false information)
+        # the payload (docs/environment.md, "One step", phase 3): truthful scans, or with sensor_noise right
+        # with probability p; over an escaping target a report of "target" with escape_detect_prob (its false
+        # information)
         p = config.sensor_p
         self._report = (1.0 - p, p) if config.sensor_noise else (0.0, 1.0)  # (empty cell, stationary target)
         self.report_prob = np.full((B, stride), self._report[0])
@@ -93,7 +94,7 @@ class EscapeTargets:
         self.first_before_escape[idx] = 0
         self.refresh_reports(idx)
 
-    # ------------------------------------------------------------------ searches (SPEC §2 phase 4)
+    # ------------------------------------------------------------------ searches (docs/environment.md, "One step", phase 4)
     def record_searches(self, seen: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Targets ``seen`` (scanned this step with b > ε at their cell) are first searched, or searched again
         when an escape has moved them off their last searched cell since. Returns per copy (first, again)."""
@@ -108,7 +109,7 @@ class EscapeTargets:
         self.awaiting_research &= ~hit
         return first.sum(axis=1), again.sum(axis=1)
 
-    # ------------------------------------------------------------------ escapes (SPEC §2 phase 5)
+    # ------------------------------------------------------------------ escapes (docs/environment.md, "One step", phase 5)
     def react(self, near_uav_cells: np.ndarray, flee_draws: np.ndarray, direction_draws: np.ndarray) -> None:
         """Alerted stationary targets start an escape; escaping targets move on.
 

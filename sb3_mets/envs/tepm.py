@@ -29,7 +29,7 @@ class TEPM:
         self.belief = np.full((B, C + 1), config.prior)
         self.belief32 = self.belief.astype(np.float32)
         self.entropy = np.zeros((B, C + 1))
-        #: b > ε, as of the last event check (the core's, SPEC §2 phase 4)
+        #: b > ε, as of the last event check (the core's: docs/environment.md, "One step", phase 4)
         self.above = np.zeros((B, C + 1), dtype=bool)
         self._known = known
         p = self._pad = max(config.obstacle_radius, 1)
@@ -98,11 +98,11 @@ class TEPM:
         self._lsfv_interior[idx] = values.reshape(-1, *self.config.grid_size)
 
     def scan(self, uav_cell: np.ndarray, draws: np.ndarray, report_prob: np.ndarray) -> np.ndarray:
-        """SPEC §2 phase 3: every UAV at ``uav_cell`` (n_copies, n_uavs) scans each cell of its disc once. The
-        report z is "target" where the cell's ``report_prob`` (n_copies, cells + 1) exceeds its uniform draw
-        (``draws``, (n_copies, n_uavs · disc), UAV-major). Eq. 2 updates b UAV by UAV, so that two UAVs over
-        one cell give two updates: p_s = p for a "target" report and 1 − p for "no target"; then b is clipped
-        to ``belief_clip``. Returns the flat cells scanned, (n_copies · n_uavs · disc,)."""
+        """Phase 3 of docs/environment.md, "One step": every UAV at ``uav_cell`` (n_copies, n_uavs) scans each
+        cell of its disc once. The report z is "target" where the cell's ``report_prob`` (n_copies, cells + 1)
+        exceeds its uniform draw (``draws``, (n_copies, n_uavs · disc), UAV-major). Eq. 2 updates b UAV by UAV,
+        so that two UAVs over one cell give two updates: p_s = p for a "target" report and 1 − p for "no
+        target"; then b is clipped to ``belief_clip``. Returns the flat cells scanned, (n_copies · n_uavs · disc,)."""
         cells = self.geometry.scan_disc[uav_cell] + self._row_start[:, :, None]  # (B, U, D) flat
         z = draws.reshape(cells.shape) < report_prob.reshape(-1)[cells]
         lo, hi = self._clip
@@ -125,8 +125,8 @@ class TEPM:
         return flat
 
     def relax(self, rows: np.ndarray, area: np.ndarray, factor: np.ndarray) -> np.ndarray:
-        """Eq. 15 as SPEC §2 reads it, on the cells ``area`` (k, A) of copies ``rows`` (k,):
-        b ← p_max + (b − p_max) · ``factor`` (k,), then clipped; a factor in [0, 1] keeps b between its
+        """Eq. 15 as docs/environment.md, "Readings of the paper" reads it, on the cells ``area`` (k, A) of
+        copies ``rows`` (k,): b ← p_max + (b − p_max) · ``factor`` (k,), then clipped; a factor in [0, 1] keeps b between its
         value and p_max. Returns the flat cells changed."""
         flat = (area + (rows * (self.geometry.n_cells + 1))[:, None]).reshape(-1)
         p_max, (lo, hi) = self.config.p_max, self._clip

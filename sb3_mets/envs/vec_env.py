@@ -97,7 +97,7 @@ class SuperSuitVecEnv(SB3VecEnvWrapper):
 
 
 class METSVecMonitor(VecMonitor):
-    """SB3's VecMonitor with the METS episode metrics (SPEC §4) in every ``info["episode"]``.
+    """SB3's VecMonitor with the METS episode metrics (docs/environment.md, "Reward and metrics") in every ``info["episode"]``.
 
     Each UAV slot gets the ``episode`` info (``r`` is the shared team return), so SB3's logger and tools work
     unchanged; the monitor CSV gets one row per env copy's episode, not one per UAV. Its ``l`` counts the

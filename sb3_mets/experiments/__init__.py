@@ -1,4 +1,4 @@
-"""The paper's experiment protocol: ``python -m sb3_mets.experiments paper`` (SPEC §6)."""
+"""The paper's experiment protocol: ``python -m sb3_mets.experiments paper`` (docs/environment.md, "Protocol")."""
 
 from sb3_mets.experiments.paper import ABLATION_ALGOS, DEFAULT_ALGOS, PAPER_ALGOS, run_paper
 

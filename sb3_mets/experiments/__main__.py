@@ -10,7 +10,7 @@ first seed's models over ``--episodes`` episodes (Table 2, Table 6) and on the g
 ``OUT/figures/*.png`` and ``OUT/report.md``. Run it again to resume: finished trainings and evaluations are
 reused; ``--no-train`` starts none and makes the tables and figures from the finished ones (while the others
 go on elsewhere). Without ``--algos``, the learners trained into OUT at this budget by other runs (``--algos
-ippo``) are extra rows of Table 2. ``--workers`` trainings run at once (one torch thread each). ``-params``
+ippo``) are extra rows of Tables 2–4. ``--workers`` trainings run at once (one torch thread each). ``-params``
 goes to every training (e.g. ``n_envs:2`` for a quick try). ``--ray-address auto|HOST:PORT|local`` runs every training and
 evaluation as a Ray task instead (``--ray-cpus``/``--ray-gpus`` each; failed tasks retried ``--retries``
 times; the output folder must be shared by the cluster's machines): docs/scaling.md.
@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     parser = ArgumentParser(prog="python -m sb3_mets.experiments", description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("paper", help="the paper's protocol (SPEC §6)")
+    p = sub.add_parser("paper", help='the paper\'s protocol (docs/environment.md, "Protocol")')
     p.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training (default: the paper's)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds (the first: the test models)")
     p.add_argument(
@@ -38,7 +38,7 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help=algo_help("algorithms to train", False)
         + f"; default: the paper's learners ({' '.join(DEFAULT_ALGOS)}), with any other learner already trained "
-        "into OUT at this budget as extra rows of Table 2",
+        "into OUT at this budget as extra rows of Tables 2-4",
     )
     p.add_argument(
         "--planners", nargs="*", default=PLANNER_ORDER, help=f"planners as extra rows; allowed: {', '.join(PLANNERS)}"

@@ -1,4 +1,5 @@
-"""The paper's protocol (SPEC §6) as one run: trainings, evaluations, Tables 2–6, Figures 8–12, a report.
+"""The paper's protocol (docs/environment.md, "Protocol") as one run: trainings, evaluations, Tables 2–6, Figures 8–12,
+a report.
 
 Every algorithm is trained with every seed (``TrainJob``: finished trainings are reused); every seed's model
 is tested over ``episodes`` episodes on the default scenario (Table 2, the ablation Table 6) and on the
@@ -60,11 +61,11 @@ def run_paper(
     ``retries`` times). ``train=False``: no training is started or resumed; the tables and figures are made
     from the trainings already finished (where a protocol stands while its trainings go on elsewhere).
     ``algos=None``: the paper's learners (``DEFAULT_ALGOS``), and every other learner with finished trainings of
-    this budget in ``out`` (trained there with ``--algos``) as extra rows of Table 2."""
+    this budget in ``out`` (trained there with ``--algos``) as extra rows of Tables 2–4."""
     from sb3_mets.algos import ALGOS, PLANNERS
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
-    others = algos is None  # the paper's rows: other learners finished in ``out`` become extra rows of Table 2
+    others = algos is None  # the paper's rows: other learners finished in ``out`` become extra rows of Tables 2–4
     algos = list(DEFAULT_ALGOS if algos is None else algos)
     planners = list(PLANNER_ORDER if planners is None else planners)
     unknown = [a for a in algos if a not in ALGOS] + [p for p in planners if p not in PLANNERS]
@@ -109,7 +110,7 @@ def run_paper(
     order = [a for a in PAPER_ALGOS if a in learned] + [a for a in learned if a not in PAPER_ALGOS]
     abl = [a for a in ABLATION_ALGOS if a in learned]
     if extra:
-        report(f"extra rows of Table 2, trained into {out} beside the protocol: {', '.join(extra)}")
+        report(f"extra rows of Tables 2–4, trained into {out} beside the protocol: {', '.join(extra)}")
     reliable, profile = _reliable(ev, [*order, *extra], planners, out, failures, report)
     tables = [*paper_tables(ev, order, abl, planners, extra), *reliable, _training_times(order, done, budget, out)]
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]

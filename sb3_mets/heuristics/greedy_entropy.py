@@ -1,4 +1,4 @@
-"""The greedy entropy planner (SPEC §5): each UAV takes the move whose sensor footprint holds the most
+"""The greedy entropy planner (docs/environment.md, "Learners"): each UAV takes the move whose sensor footprint holds the most
 uncertainty, keeping ``d_safe`` from known obstacles and heading for unexplored cells when nothing near
 is left to learn.
 

@@ -1,5 +1,6 @@
-"""The lawnmower planner (SPEC §5): the map split into one strip per UAV, each swept boustrophedon-wise,
-lanes ``2 * detect_radius + 1`` cells apart so that the sensor discs of neighbouring lanes meet.
+"""The lawnmower planner (docs/environment.md, "Learners"): the map split into one strip per UAV, each swept
+boustrophedon-wise, lanes ``2 * detect_radius + 1`` cells apart so that the sensor discs of neighbouring lanes
+meet.
 
 A UAV first flies from the base to its strip, then follows its lanes; it does not avoid obstacles (a
 pre-planned pattern, as the paper's "partition search"). Progress along the path is kept per VecEnv slot

@@ -1,4 +1,4 @@
-"""IQL: independent Q-learning with a shared Q-network (SPEC §5)."""
+"""IQL: independent Q-learning with a shared Q-network (docs/environment.md, "Learners")."""
 
 from sb3_mets.iql.iql import IQL
 from sb3_mets.iql.policies import AgentQPolicy

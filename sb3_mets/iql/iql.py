@@ -1,4 +1,5 @@
-"""IQL: independent Q-learning with one Q-network shared by the UAVs (SPEC §5; the paper's weakest baseline).
+"""IQL: independent Q-learning with one Q-network shared by the UAVs (docs/environment.md, "Learners"; the
+paper's weakest baseline).
 
 Each UAV learns Q(o_i, a_i) from its own observation and reward as if the others were part of the env:
 the TD target of a UAV is its own ``r + γ max_a Q_target(o'_i, a)`` (double Q: the online network picks the

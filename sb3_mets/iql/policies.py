@@ -23,7 +23,7 @@ class AgentQPolicy(SharedAgentPolicy):
     :param action_space: Discrete(9)
     :param lr_schedule: learning-rate schedule
     :param n_agents: UAVs per team
-    :param net_arch: hidden sizes (SPEC §5: hidden 64)
+    :param net_arch: hidden sizes (Table 1: hidden 64)
     :param normalize_input: LayerNorm on the observation first
     """
 

@@ -1,4 +1,4 @@
-"""MADDPG and MATD3 on discrete moves: Gumbel-softmax actors, centralized critics (SPEC §5)."""
+"""MADDPG and MATD3 on discrete moves: Gumbel-softmax actors, centralized critics (docs/environment.md, "Learners")."""
 
 from sb3_mets.maddpg.maddpg import MADDPG, MATD3
 from sb3_mets.maddpg.policies import CentralCritic, MADDPGPolicy, gumbel_softmax_actions

@@ -1,4 +1,4 @@
-"""MADDPG (Lowe et al. 2017) and MATD3 (Ackermann et al. 2019) on discrete moves (SPEC §5).
+"""MADDPG (Lowe et al. 2017) and MATD3 (Ackermann et al. 2019) on discrete moves (docs/environment.md, "Learners").
 
 Each UAV's actor (one network, shared) gives logits of the 9 moves; training differentiates through
 straight-through Gumbel-softmax samples (one-hot forward, relaxed gradient). A centralized critic

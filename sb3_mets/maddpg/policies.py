@@ -49,7 +49,7 @@ class MADDPGPolicy(SharedAgentPolicy):
     critic of MADDPG would learn the same function.
 
     :param n_agents: UAVs per team
-    :param net_arch: the actor's hidden sizes (SPEC §5: hidden 64)
+    :param net_arch: the actor's hidden sizes (Table 1: hidden 64)
     :param critic_net_arch: the critic's: state encoding width, then the head's hidden sizes
     :param n_critics: 1 (MADDPG) or 2 (MATD3's twins)
     :param critic_lr_scale: the critic's learning rate relative to the actor's

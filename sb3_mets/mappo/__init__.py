@@ -1,11 +1,11 @@
-"""MAPPO and the paper's variants: ``mappo``, ``stee_mappo``, ``gcla_mappo``, ``ets_mappo`` (SPEC §5), and ours
+"""MAPPO and the paper's variants: ``mappo``, ``stee_mappo``, ``gcla_mappo``, ``ets_mappo`` (Table 5), and ours
 beside them: ``ets_mappo_conv`` (a convolutional LSFV branch in the actor), ``stee_mappo_masked`` and
-``ets_mappo_masked`` (the known-obstacle action masks)."""
+``ets_mappo_masked`` (the known-obstacle action masks): docs/environment.md, "Learners"."""
 
 from sb3_mets.mappo.mappo import ETSMAPPO, GCLAMAPPO, MAPPO, STEEMAPPO, ETSMAPPOConv, ETSMAPPOMasked, STEEMAPPOMasked
 from sb3_mets.mappo.policies import MAPPOPolicy, MultiInputPolicy
 
-#: the four rows of SPEC §5 by name, and ours
+#: the four rows of Table 5 by name, and ours (docs/environment.md, "Learners")
 MAPPO_VARIANTS = {
     "mappo": MAPPO,
     "stee_mappo": STEEMAPPO,

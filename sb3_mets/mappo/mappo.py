@@ -1,4 +1,4 @@
-"""MAPPO (Yu et al. 2022) on SB3, and the paper's variants (SPEC §5, §3.3, Algorithm 1).
+"""MAPPO (Yu et al. 2022) on SB3, and the paper's variants (docs/environment.md, "Learners"; §3.3, Algorithm 1).
 
 One actor shared by the UAVs (parameter sharing: every VecEnv slot is a UAV) acts on its own observation;
 a centralized critic values the agent-specific global state. The recipe of the official MAPPO code, and
@@ -133,7 +133,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     default_critic: ClassVar[type] = StateMLPExtractor
     #: the env's ``gcla`` this variant stands for (None: any)
     gcla: ClassVar[bool | None] = False
-    #: default ``policy_kwargs["lsfv_conv_channels"]`` (0: the plain MLP actor of SPEC §5)
+    #: default ``policy_kwargs["lsfv_conv_channels"]`` (0: the plain MLP actor of docs/environment.md, "Learners")
     default_lsfv_conv_channels: ClassVar[int] = 0
     #: the masked rows (``stee_mappo_masked``, ``ets_mappo_masked``) always mask the env's forbidden moves
     masked_row: ClassVar[bool] = False
@@ -230,7 +230,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             self._check_env_variant(self.env)
 
     def _check_env_variant(self, env: VecEnv) -> None:
-        """The GCLA rows of SPEC §5 name the env's mechanism: refuse a mismatch rather than mislabel a run."""
+        """The GCLA rows of Table 5 name the env's mechanism: refuse a mismatch rather than mislabel a run."""
         gcla = getattr(self._mets_config(), "gcla", None)
         if self.gcla is not None and gcla is not None and gcla != self.gcla:
             others = {

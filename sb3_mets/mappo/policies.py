@@ -1,5 +1,5 @@
 """MAPPO policies: a decentralized actor on each UAV's own observation and a centralized critic on the
-agent-specific global state (SPEC §3, §5)."""
+agent-specific global state (docs/environment.md, "Observation and state", "Learners")."""
 
 from __future__ import annotations
 
@@ -45,7 +45,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
     :param action_space: Discrete(9)
     :param lr_schedule: the actor's learning-rate schedule
     :param critic_lr_schedule: the critic's (default: the actor's)
-    :param net_arch: actor hidden layers (SPEC §5: [64, 64])
+    :param net_arch: actor hidden layers (Table 1's hidden size 64: [64, 64])
     :param activation_fn: hidden activation (official MAPPO: ReLU)
     :param critic_extractor_class: features extractor over the state (``StateMLPExtractor`` for MAPPO,
         ``STEEExtractor`` for STEE-/ETS-MAPPO); a recurrent one carries its state (see
@@ -56,7 +56,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         Eq. 10) share one value and the critic runs once per copy, not once per UAV
     :param ortho_init: orthogonal initialisation (gains sqrt(2) hidden, 0.01 policy head, 1 value head)
     :param feature_norm: LayerNorm on the actor's input (official MAPPO's feature normalization)
-    :param lsfv_conv_channels: 0: the actor is the plain MLP (SPEC §5); N > 0: the MLP reads, beside the
+    :param lsfv_conv_channels: 0: the actor is the plain MLP (§3.3: fully connected); N > 0: the MLP reads, beside the
         observation, N-channel convolutional features of the LSFV window (:class:`LSFVConvActorNet`, ours)
     :param lsfv_window: (start, side) of the LSFV in the flat observation (needed with ``lsfv_conv_channels``;
         the MAPPO learner fills it in from its env)

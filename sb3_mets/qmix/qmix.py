@@ -1,4 +1,5 @@
-"""QMIX (Rashid et al. 2018) on SB3's off-policy base: value decomposition with a monotonic mixer (SPEC §5).
+"""QMIX (Rashid et al. 2018) on SB3's off-policy base: value decomposition with a monotonic mixer
+(docs/environment.md, "Learners").
 
 Every UAV's Q(o_i, a_i) comes from one shared agent network; the mixer combines the chosen values into
 Q_tot(s, a) with weights from hypernetworks on the global state (absolute values: monotonic, so each UAV's
