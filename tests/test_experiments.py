@@ -131,9 +131,10 @@ def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_
         assert [r["algorithms"] for r in csv.DictReader(f)] == ["MAPPO", "lawnmower (planner)"]
 
 
-def test_other_learners_trained_into_the_folder_are_extra_rows_of_table2(protocol, tmp_path):
+def test_other_learners_trained_into_the_folder_are_extra_rows_of_tables_2_to_4(protocol, tmp_path):
     """``--algos ippo`` into the protocol's folder, then the protocol without ``--algos``: IPPO is an extra row of
-    Table 2 (over seeds and seed by seed too), not of the figures, Tables 3-6 or the protocol's wall time."""
+    Table 2 (over seeds and seed by seed too) and of the generalization Tables 3 and 4, not of the figures, the
+    ablation Tables 5-6 or the protocol's wall time."""
     import shutil
 
     out, _ = protocol
@@ -145,15 +146,18 @@ def test_other_learners_trained_into_the_folder_are_extra_rows_of_table2(protoco
     cmd = [sys.executable, "-m", "sb3_mets.experiments", "paper", *default_rows, "--out", str(copy), "--no-train"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
-    assert "extra rows of Table 2, trained into" in proc.stdout and proc.stdout.rstrip().endswith("report.md")
+    assert "extra rows of Tables 2–4, trained into" in proc.stdout and proc.stdout.rstrip().endswith("report.md")
     for name in ("table2", "table2_seeds", "table2_per_seed"):
         with open(copy / "tables" / f"{name}.csv") as f:
             rows = [r["algorithms"] for r in csv.DictReader(f)]
         assert rows[:3] == ["IQL", "MAPPO", "IPPO"], (name, rows)
-    with open(copy / "tables" / "table3.csv") as f:
+    for name in ("table3", "table4", "table3_seeds"):
+        with open(copy / "tables" / f"{name}.csv") as f:
+            assert "IPPO" in {r["algorithms"] for r in csv.DictReader(f)}, name
+    with open(copy / "tables" / "table6.csv") as f:
         assert "IPPO" not in {r["algorithms"] for r in csv.DictReader(f)}
-    # each of MAPPO, IQL and the planner on the default scenario and 7 generalization ones; IPPO on the default one
-    assert "evaluating: 25 evaluations" in proc.stdout
+    # each of MAPPO, IQL, IPPO and the planner on the default scenario and 7 generalization ones
+    assert "evaluating: 32 evaluations" in proc.stdout
     with open(copy / "tables" / "training_time.csv") as f:
         times = {r["algorithms"]: r for r in csv.DictReader(f)}
     runs = json.loads((copy / "protocol_runs.json").read_text())

@@ -46,11 +46,11 @@ class Evaluations:
         return EvalJob(algo, model, seed, tuple(sorted((scenario or {}).items())), self.episodes, self.eval_seed, self.out)
 
     def wanted(self, learned: list[str], planners: list[str], extra: list[str] = ()) -> list[EvalJob]:
-        """Every evaluation the tables need: each finished model and each planner on every scenario, and the
-        models of the extra rows ``extra`` on the default one."""
+        """Every evaluation the tables need: each finished model (of ``learned`` and of the extra rows ``extra``)
+        and each planner on every scenario."""
         jobs = [self.job(a, j) for a in [*learned, *extra] for j in self.done[a]] + [self.job(p) for p in planners]
         for key, values in SCENARIOS:
-            jobs += [self.job(a, j, {key: v}) for a in learned for j in self.done[a] for v in values]
+            jobs += [self.job(a, j, {key: v}) for a in [*learned, *extra] for j in self.done[a] for v in values]
             jobs += [self.job(p, None, {key: v}) for p in planners for v in values]
         return jobs
 
@@ -70,10 +70,10 @@ def paper_tables(
     ev: Evaluations, order: list[str], ablation: list[str], planners: list[str], extra: list[str] = ()
 ) -> list[Table]:
     """Tables 2–6 of the learners ``order`` (those with a first-seed model, in the paper's order), the
-    ablation rows ``ablation`` and the planners; the learners ``extra`` are extra rows of Table 2 only."""
+    ablation rows ``ablation`` and the planners; the learners ``extra`` are extra rows of Tables 2–4."""
     return [
         *_table2(ev, [*order, *extra], planners),
-        *_generalization(ev, order, planners),
+        *_generalization(ev, [*order, *extra], planners),
         *_ablation(ev, ablation),
     ]
 
