@@ -1,6 +1,7 @@
 """Load a saved ETS-MAPPO .zip, fly one episode on the PettingZoo env, and write it as an animated GIF.
 
 Usage: python examples/fly_saved_model.py path/to/model.zip [out.gif]
+(e.g. trained_agents/ets_mappo/METS-v1_1/METS-v1.zip, or the ets_mappo_metsv1.zip of train_ets_mappo.py)
 (Loading a .zip unpickles code: load only models you trust.)
 """
 
@@ -9,12 +10,11 @@ import sys
 import numpy as np
 from PIL import Image
 
-from sb3_mets.envs import mets_v1
-from sb3_mets.mappo import ETSMAPPO
+from sb3_mets import ETSMAPPO, parallel_env
 
 model = ETSMAPPO.load(sys.argv[1], device="cpu")
 out = sys.argv[2] if len(sys.argv) > 2 else "flight.gif"
-env = mets_v1.parallel_env(render_mode="rgb_array", **model.env_config)  # the scenario saved with the model
+env = parallel_env(render_mode="rgb_array", **model.env_config)  # the scenario saved with the model
 obs, _ = env.reset(seed=7)
 frames = [env.render()]
 while env.agents:

@@ -1,27 +1,26 @@
-"""SB3 PPO with one policy shared by the UAVs, on the SuperSuit VecEnv; compares it with the planners."""
+"""SB3 PPO with one policy shared by the UAVs, on the parameter-shared VecEnv; compares it with the planners.
+
+Usage: python examples/ppo_shared_policy.py   (SB3_METS_EXAMPLE_STEPS=N: train N agent-steps instead of 50,000)
+"""
+
+import os
 
 import numpy as np
 from stable_baselines3 import PPO
 
-from sb3_mets.common.callbacks import METSMetricsCallback
-from sb3_mets.envs import make_vec_env
-from sb3_mets.heuristics import GreedyEntropy, RandomPolicy
+from sb3_mets import GreedyEntropy, METSMetricsCallback, RandomPolicy, evaluate_team, make_vec_env
 
 
-def evaluate(policy, episodes: int = 10, seed: int = 100) -> float:
-    venv = make_vec_env(1, seed=seed)
-    obs, covered = venv.reset(), []
-    while len(covered) < episodes:
-        actions, _ = policy.predict(obs, deterministic=True)
-        obs, _, dones, infos = venv.step(actions)
-        if dones[0]:
-            covered.append(infos[0]["coverage_rate"])
-    return float(np.mean(covered))
+def coverage(policy, episodes: int = 10, seed: int = 100) -> float:
+    """The mean coverage rate of ``policy`` over ``episodes`` team episodes from ``seed``."""
+    results = evaluate_team(policy, make_vec_env(1, seed=seed), n_episodes=episodes, n_agents=3, seed=seed)
+    return float(np.mean([r["coverage_rate"] for r in results]))
 
 
-venv = make_vec_env(8, seed=1)
+steps = int(os.environ.get("SB3_METS_EXAMPLE_STEPS", 50_000))
+venv = make_vec_env(8, seed=1)  # 8 env copies x 3 UAVs = 24 slots, one policy for all
 model = PPO("MlpPolicy", venv, n_steps=128, batch_size=256, seed=1, verbose=1)
-model.learn(50_000, callback=METSMetricsCallback(n_uavs=3))
+model.learn(steps, callback=METSMetricsCallback(n_uavs=3))
 print(
-    "coverage  PPO", evaluate(model), " random", evaluate(RandomPolicy(venv, seed=0)), " greedy", evaluate(GreedyEntropy(venv))
+    "coverage  PPO", coverage(model), " random", coverage(RandomPolicy(venv, seed=0)), " greedy", coverage(GreedyEntropy(venv))
 )

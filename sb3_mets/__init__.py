@@ -4,6 +4,9 @@ The env is imported here (``import sb3_mets`` registers METS-v1 and needs no tor
 and ``make_vec_env`` are public names resolved on first use, as sb3-contrib gives them::
 
     from sb3_mets import ETSMAPPO, QMIX, GreedyEntropy, make_vec_env
+
+and the helpers the examples use: ``METSMetricsCallback`` (the METS metrics in SB3's logs), ``evaluate_team``
+(team episodes of a model or planner on a METS VecEnv) and ``summarize`` (their mean and std per metric).
 """
 
 from __future__ import annotations
@@ -28,6 +31,9 @@ _LAZY = {
     "Lawnmower": "sb3_mets.heuristics",
     "GreedyEntropy": "sb3_mets.heuristics",
     "make_vec_env": "sb3_mets.envs",
+    "METSMetricsCallback": "sb3_mets.common.callbacks",
+    "evaluate_team": "sb3_mets.common.runs",
+    "summarize": "sb3_mets.common.runs",
 }
 
 

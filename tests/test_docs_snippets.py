@@ -1,13 +1,14 @@
 """Every code block of README.md and docs/*.md, as written there, in the test suite: a snippet or command that
 breaks fails here.
 
-The blocks of a file run in document order, in one namespace and one temporary folder, so that a block can use
-what an earlier one made (README: the model trained and exported by its commands is the ``actor.onnx`` its
-Python blocks load). Budgets are shrunk, the snippets are not copied:
+The blocks of a file run in document order in one temporary folder, so that a block can use a file that a
+command above it wrote (usage.md: the ``actor.onnx`` its export command writes, which its Python blocks load, as
+a comment in them says). Budgets are shrunk, the snippets are not copied:
 
-- ```python blocks run as they are, with every SB3 ``learn`` capped at :data:`SNIPPET_BUDGET` agent-steps (the
-  :func:`capped_learning` fixture caps ``BaseAlgorithm._setup_learn``, where every SB3 and sb3_mets learner reads
-  its budget; an on-policy learner still collects one whole rollout);
+- each ```python block runs alone, in a process of its own (as a user copies it into a file and runs it: its own
+  imports, nothing from the blocks before it), with every SB3 ``learn`` capped at :data:`SNIPPET_BUDGET`
+  agent-steps (:data:`CAP_LEARNING` caps ``BaseAlgorithm._setup_learn``, where every SB3 and sb3_mets learner
+  reads its budget; an on-policy learner still collects one whole rollout);
 - ```bash blocks: every ``python -m sb3_mets.<cli>`` command (and each ``bash scripts/bootstrap.sh`` job, as the
   command it runs) is parsed by that CLI's own parser, so a renamed flag, a flag the CLI does not take or an
   unknown algorithm fails; the quick ones then run with their budgets shrunk by flags appended after the
@@ -24,9 +25,13 @@ Python blocks load). Budgets are shrunk, the snippets are not copied:
 from __future__ import annotations
 
 import configparser
+import json
+import os
 import pathlib
 import re
 import shlex
+import subprocess
+import sys
 
 import pytest
 
@@ -35,6 +40,19 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 
 #: the most agent-steps a snippet's ``learn`` runs
 SNIPPET_BUDGET = 256
+#: run before a snippet, in its process: every ``learn`` capped at SNIPPET_BUDGET, the budgets asked for appended
+#: to ``learn_budgets.json`` in the current folder, one torch thread (the suite's processes share the cores)
+CAP_LEARNING = f"""
+import json, torch
+from stable_baselines3.common.base_class import BaseAlgorithm
+torch.set_num_threads(1)
+_setup_learn = BaseAlgorithm._setup_learn
+def _capped(self, total_timesteps, *args, **kwargs):
+    with open("learn_budgets.json", "a") as f:
+        f.write(json.dumps(total_timesteps) + "\\n")
+    return _setup_learn(self, min(total_timesteps, {SNIPPET_BUDGET}), *args, **kwargs)
+BaseAlgorithm._setup_learn = _capped
+"""
 #: flags appended to a command that is run: the same command with a tiny budget
 RUN_FLAGS = {
     "sb3_mets.enjoy": ["--no-render", "--episodes", "1"],
@@ -179,40 +197,36 @@ def one_torch_thread():
     th.set_num_threads(threads)
 
 
-@pytest.fixture
-def capped_learning(monkeypatch):
-    """Every SB3 ``learn`` runs at most :data:`SNIPPET_BUDGET` agent-steps; yields the budgets it was asked for."""
-    from stable_baselines3.common.base_class import BaseAlgorithm
-
-    setup_learn = BaseAlgorithm._setup_learn
-    asked: list[int] = []
-
-    def capped(self, total_timesteps, *args, **kwargs):
-        asked.append(total_timesteps)
-        return setup_learn(self, min(total_timesteps, SNIPPET_BUDGET), *args, **kwargs)
-
-    monkeypatch.setattr(BaseAlgorithm, "_setup_learn", capped)
-    return asked
+def run_snippet(code: str, name: str) -> None:
+    """One Python block alone, in a new process in the current folder, its ``learn`` capped (:data:`CAP_LEARNING`)."""
+    path = pathlib.Path(f"{name}.py")
+    path.write_text(code)
+    runner = f"{CAP_LEARNING}\nimport runpy\nrunpy.run_path({str(path)!r}, run_name='__main__')\n"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")]))}
+    proc = subprocess.run([sys.executable, "-c", runner], capture_output=True, text=True, timeout=900, env=env)
+    assert proc.returncode == 0, f"{name}, run alone:\n{proc.stderr[-3000:]}"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("doc", DOCS, ids=[p.name for p in DOCS])
-def test_code_blocks_run(doc, tmp_path, monkeypatch, capped_learning, one_torch_thread):
+def test_code_blocks_run(doc, tmp_path, monkeypatch, one_torch_thread):
     monkeypatch.chdir(tmp_path)
     if (ROOT / "trained_agents").is_dir():  # the committed models, which the results pages' commands fly
         (tmp_path / "trained_agents").symlink_to(ROOT / "trained_agents", target_is_directory=True)
-    namespace: dict = {"__name__": "__snippet__"}
     trained: set[str] = set()
     for language, code, line in code_blocks(doc):
         if language == "python":
-            exec(compile(code, f"{doc.name}:{line}", "exec"), namespace)
+            run_snippet(code, f"{doc.stem}_line{line}")
         elif language == "bash":
             for words in shell_commands(code):
                 check_pip_extras(words)
                 command = sb3_mets_command(words)
                 if command is not None:
                     run_command(*command, trained)
+    budgets = pathlib.Path("learn_budgets.json")
+    asked = {json.loads(line) for line in budgets.read_text().splitlines()} if budgets.is_file() else set()
     if doc.name in ("README.md", "usage.md"):  # their snippets' budgets reached learn, and were capped there
-        assert {"README.md": {60_000}, "usage.md": {60_000, 20_000}}[doc.name] <= set(capped_learning)
+        assert {"README.md": {60_000}, "usage.md": {60_000, 20_000}}[doc.name] <= asked
 
 
 def test_the_blocks_are_found():
