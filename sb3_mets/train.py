@@ -57,7 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     from sb3_mets.hpo import OPTIMIZE_METRICS
 
     p = ArgumentParser(prog="python -m sb3_mets.train", description=__doc__.split("\n")[0])
-    p.add_argument("--algo", default=None, help=algo_help("algorithm (required, unless --resume)", False))
+    p.add_argument("--algo", default=None, help=algo_help("algorithm to train (required unless resuming a run)", False))
     p.add_argument("--env", default="METS-v1", help=env_help())
     p.add_argument("-tb", "--tensorboard-log", default="", help="Tensorboard log dir")
     p.add_argument("-i", "--trained-agent", default="", help="Path to a pretrained agent to continue training")
