@@ -385,6 +385,7 @@ def run_soak_benchmarks(env_kwargs: dict, seconds: float, repeats: int, episodes
 def bench_grid(workers: int, tmpdir: str, jobs: int = 4, budget: int = 6000) -> float:
     """Wall seconds of ``jobs`` equal tiny trainings (mappo, ``budget`` agent-steps) as tasks of a local Ray with
     ``workers`` CPUs."""
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a local head, as run_ray starts one (read on import)
     import ray
 
     from sb3_mets.experiments.jobs import TrainJob, run_ray

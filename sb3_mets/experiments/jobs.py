@@ -307,6 +307,10 @@ def run_ray(
     reported, and the others go on. Every job writes into the output folder, which the cluster's machines
     must share (docs/scaling.md); a job already done there (a resumed grid) returns at once. ``local_cpus``:
     the CPUs of a "local" Ray (default: the machine's)."""
+    if address == "local":  # a head on this machine that only this process uses: Ray's token authentication
+        # fails to start it here (AuthenticationError: the client has no token), so it is off unless asked for
+        # (read when ray is imported)
+        os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     import ray
 
     jobs = list(jobs)
