@@ -57,4 +57,5 @@ def test_tiny_grid_on_local_ray_survives_a_killed_training(tmp_path):
             assert os.path.isfile(os.path.join(out, "runs", f"seed_{seed}", algo, "METS-v1_1", "done.json"))
     for name in TABLES:
         assert os.path.isfile(os.path.join(out, "tables", f"{name}.md")), name
-    assert len(os.listdir(os.path.join(out, "figures"))) == 5
+    figures = sorted(os.listdir(os.path.join(out, "figures")))  # Figs. 8-12 and rliable's performance profile
+    assert len(figures) == 6 and "performance_profile.png" in figures, figures
