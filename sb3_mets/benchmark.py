@@ -385,17 +385,15 @@ def run_soak_benchmarks(env_kwargs: dict, seconds: float, repeats: int, episodes
 def bench_grid(workers: int, tmpdir: str, jobs: int = 4, budget: int = 6000) -> float:
     """Wall seconds of ``jobs`` equal tiny trainings (mappo, ``budget`` agent-steps) as tasks of a local Ray with
     ``workers`` CPUs."""
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # a local head, as run_ray starts one (read on import)
-    import ray
-
     from sb3_mets.experiments.jobs import TrainJob, run_ray
 
     out = os.path.join(tmpdir, f"grid_{workers}")
     grid = [TrainJob("mappo", seed, budget, out, budget, 1, ("n_envs:2", "n_steps:100")) for seed in range(jobs)]
-    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
     t0 = time.perf_counter()
-    _, failures = run_ray(grid, "local", report=lambda line: None, local_cpus=workers)
-    seconds = time.perf_counter() - t0
+    _, failures = run_ray(grid, "local", report=lambda line: None, local_cpus=workers)  # it imports ray (for a local
+    seconds = time.perf_counter() - t0  # head, with the settings that one needs): imported here only after it
+    import ray
+
     ray.shutdown()
     if failures:
         raise RuntimeError("; ".join(failures))
@@ -426,8 +424,6 @@ def run_busy_benchmarks(env_kwargs: dict, seconds: float, repeats: int, algos=("
     per core), on a quiet machine and beside one other busy process, in one run: what the default keeps of its
     quiet speed when the machine is shared. Each case: the median of ``repeats`` runs of 2 rollouts."""
     import torch
-
-    from sb3_mets.common.cli import TORCH_THREADS
 
     cases = {"default": TORCH_THREADS, "torch's default": os.cpu_count() or 1}
     rows = []
