@@ -11,8 +11,8 @@ and the helpers the examples use: ``METSMetricsCallback`` (the METS metrics in S
 
 from __future__ import annotations
 
-from sb3_mets.common.lazy import lazy_attributes
 from sb3_mets.envs import METSConfig, make, parallel_env, register_envs
+from sb3_mets.envs.lazy import lazy_attributes
 from sb3_mets.version import __version__
 
 register_envs()
@@ -30,10 +30,10 @@ _LAZY = {
     "RandomPolicy": "sb3_mets.heuristics",
     "Lawnmower": "sb3_mets.heuristics",
     "GreedyEntropy": "sb3_mets.heuristics",
-    "make_vec_env": "sb3_mets.envs",
-    "METSMetricsCallback": "sb3_mets.common.callbacks",
-    "evaluate_team": "sb3_mets.common.runs",
-    "summarize": "sb3_mets.common.runs",
+    "make_vec_env": "sb3_mets.runs.vec_env",
+    "METSMetricsCallback": "sb3_mets.runs.callbacks",
+    "evaluate_team": "sb3_mets.runs.flights",
+    "summarize": "sb3_mets.runs.stats",
 }
 
 

@@ -29,8 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.common.cli import TORCH_THREADS, ArgumentParser, StoreDict, parse_policy_kwargs, set_torch_threads
-from sb3_mets.common.measure import bench_latency, machine_info
+from sb3_mets.cli import TORCH_THREADS, ArgumentParser, StoreDict, parse_policy_kwargs, set_torch_threads
+from sb3_mets.runs.measure import bench_latency, machine_info
 
 
 def _pin(cores: int) -> str:
@@ -58,7 +58,7 @@ def bench_pettingzoo(env_kwargs: dict, seconds: float, repeats: int, seed: int =
     rng = np.random.default_rng(seed)
     agents = env.possible_agents
     # actions drawn ahead of time, so that the figure is the env's, not the generator's
-    plan = [dict(zip(agents, row.tolist())) for row in rng.integers(0, 9, (4096, len(agents)))]
+    plan = [dict(zip(agents, row.tolist())) for row in rng.integers(0, env.action_space(agents[0]).n, (4096, len(agents)))]
 
     def run_once():
         n, k, t0 = 0, 0, time.perf_counter()
@@ -81,7 +81,7 @@ def bench_vec_env(make: Callable[[], Any], seconds: float, repeats: int, seed: i
     venv = make()
     venv.reset()
     rng = np.random.default_rng(seed)
-    plan = rng.integers(0, 9, (256, venv.num_envs))
+    plan = rng.integers(0, venv.action_space.n, (256, venv.num_envs))
 
     def run_once():
         n, k, t0 = 0, 0, time.perf_counter()
@@ -150,7 +150,7 @@ kind = getattr(sb3_mets.envs, "METSVecEnv" if sys.argv[3] == "sb3" else "METSBat
 before = _rss_mb()
 venv = kind(int(sys.argv[1]), seed=0, **json.loads(sys.argv[2]))
 venv.reset()
-actions = np.random.default_rng(0).integers(0, 9, (64, venv.num_envs))
+actions = np.random.default_rng(0).integers(0, venv.action_space.n, (64, venv.num_envs))
 for i in range(1000):
     venv.step(actions[i % 64])
 print(json.dumps({"rss_imports_mb": before, "rss_mb": _rss_mb()}))
@@ -181,12 +181,9 @@ def _print_row(row: dict[str, Any]) -> None:
 
 def _zoo_hyperparams(algo: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The algorithm's METS-v1 zoo config, ``overrides`` (``-params``) over it, as ``train`` reads them."""
-    import yaml
+    from sb3_mets.runs.files import default_config_path, read_zoo_entry
 
-    from sb3_mets.exp_manager import default_config_path
-
-    with open(default_config_path(algo)) as f:
-        hp = dict(yaml.safe_load(f)["METS-v1"])
+    hp = read_zoo_entry(default_config_path(algo), "METS-v1", algo)
     hp.update(overrides or {})
     for key in ("n_timesteps",):
         hp.pop(key, None)
@@ -233,17 +230,16 @@ def _train_run(
     algo: str, seed: int, rollouts: int, vec_env: str, hyperparams: dict[str, Any] | None = None
 ) -> tuple[float, float, float]:
     """One timed ``learn()`` (see ``bench_train``): (agent-steps/s, seconds, seconds in the VecEnv's step)."""
-    from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.algos import ALGOS
+    from sb3_mets.runs.vec_env import make_vec_env
 
     hp = _zoo_hyperparams(algo, hyperparams)
     n_envs = hp.pop("n_envs", 1)
-    env_kwargs = {**(hp.pop("env_kwargs", None) or {}), **{k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}}
+    venv = make_vec_env(n_envs, seed=seed, vec_env=vec_env, algo=algo, **(hp.pop("env_kwargs", None) or {}))
     policy = hp.pop("policy")
     off_policy = "learning_starts" in hp
     if off_policy:
-        hp["learning_starts"] = 100 * n_envs * 3  # 100 VecEnv steps of warm-up (3 UAVs)
-    venv = make_vec_env(n_envs, seed=seed, vec_env=vec_env, **env_kwargs)
+        hp["learning_starts"] = 100 * venv.num_envs  # 100 VecEnv steps of warm-up
     model = ALGOS[algo](policy, venv, seed=seed, **hp)
     steps = rollouts * 200 * venv.num_envs if off_policy else rollouts * model.n_steps * venv.num_envs
     if off_policy:
@@ -355,7 +351,7 @@ def soak(env_kwargs: dict, episodes: int, copies: int = 50, samples: int = 10, s
     every = max(episodes // samples, 1)
     next_sample = every
     while done_episodes < episodes:
-        _, _, dones, _ = venv.step(rng.integers(0, 9, venv.num_envs))
+        _, _, dones, _ = venv.step(rng.integers(0, venv.action_space.n, venv.num_envs))
         done_episodes += int(dones[:: venv.config.n_uavs].sum())
         if done_episodes >= next_sample:
             rss.append(_rss_mb())
@@ -462,7 +458,7 @@ CORES = {"env": 1, "train": 2, "busy": 2, "latency": 1, "soak": 1, "grid": 2}
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from sb3_mets.common.cli import algo_help
+    from sb3_mets.cli import algo_help
 
     parser = ArgumentParser(prog="python -m sb3_mets.benchmark", description=__doc__.split("\n")[0])
     parser.add_argument("which", choices=[*BENCHMARKS, "all"], help="what to measure")

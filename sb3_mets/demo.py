@@ -14,10 +14,12 @@ import csv
 import os
 import sys
 
-from sb3_mets.common.cli import ArgumentParser, CLIError, StoreDict
-from sb3_mets.common.runs import fly, load_policy, record_flight, report_lines
+from sb3_mets.cli import ArgumentParser, RunError, StoreDict
 from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
+from sb3_mets.runs.flights import fly, record_flight
+from sb3_mets.runs.policies import load_policy
+from sb3_mets.runs.stats import report_lines
 
 
 def run(policy: str, episodes: int, seed: int, out: str, env_kwargs: dict) -> list[dict]:
@@ -48,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
     try:
         results = run(args.policy, args.episodes, args.seed, args.out, args.env_kwargs)
-    except (ValueError, CLIError) as err:  # an invalid scenario value: the config names it
+    except (ValueError, RunError) as err:  # an invalid scenario value: the config names it
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"{args.policy} on METS-v1 over {args.episodes} episodes from seed {args.seed}:")

@@ -14,7 +14,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sb3_mets.common.cli import ArgumentParser, CLIError, add_policy_arguments, policy_from_arguments
+from sb3_mets.cli import ArgumentParser, RunError, add_policy_arguments, policy_from_arguments
 
 __all__ = ["build_parser", "main"]
 
@@ -32,7 +32,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.runs import fly, record_flight, report_lines
+    from sb3_mets.runs.flights import fly, record_flight
+    from sb3_mets.runs.stats import report_lines
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -42,7 +43,7 @@ def main(argv: list[str] | None = None) -> int:
         results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
         if gif:
             record_flight(policy, env_kwargs, args.seed, not args.stochastic, gif=gif, steps=())
-    except (CLIError, ValueError) as err:
+    except (RunError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     source = model_path or "planner"

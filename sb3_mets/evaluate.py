@@ -21,7 +21,7 @@ import argparse
 import os
 import sys
 
-from sb3_mets.common.cli import ArgumentParser, CLIError, add_policy_arguments, policy_from_arguments
+from sb3_mets.cli import ArgumentParser, RunError, add_policy_arguments, policy_from_arguments
 
 __all__ = ["build_parser", "default_prefix", "main"]
 
@@ -54,7 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.runs import fly, report_lines, write_evaluation
+    from sb3_mets.runs.flights import fly
+    from sb3_mets.runs.stats import report_lines, write_evaluation
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -62,7 +63,7 @@ def main(argv: list[str] | None = None) -> int:
         policy, env_kwargs, model_path = policy_from_arguments(parser, args)
         breakdown = None
         if args.collisions:  # the metrics and the breakdown from one flight of the PettingZoo env
-            from sb3_mets.common.collisions import fly_counting_collisions
+            from sb3_mets.runs.collisions import fly_counting_collisions
 
             results, breakdown = fly_counting_collisions(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
         else:
@@ -79,7 +80,7 @@ def main(argv: list[str] | None = None) -> int:
         if breakdown is not None:
             meta["collision_breakdown"] = breakdown
         paths = write_evaluation(prefix, results, meta)
-    except (CLIError, ValueError, OSError) as err:
+    except (RunError, ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(
@@ -88,7 +89,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("\n".join(report_lines(results, episodes=False, ci=True)))
     if breakdown is not None:
-        from sb3_mets.common.collisions import BREAKDOWN_KEYS, CONFIDENCE_KEYS
+        from sb3_mets.runs.collisions import BREAKDOWN_KEYS, CONFIDENCE_KEYS
 
         print("collisions per episode, by kind: " + ", ".join(f"{k} {breakdown[k]:.2f}" for k in BREAKDOWN_KEYS))
         if any(k in breakdown for k in CONFIDENCE_KEYS):

@@ -25,10 +25,8 @@ from __future__ import annotations
 import os
 import time
 import warnings
-from pathlib import Path
 from typing import Any
 
-import yaml
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
@@ -38,13 +36,15 @@ from stable_baselines3.common.type_aliases import TrainFrequencyUnit
 from stable_baselines3.common.utils import ConstantSchedule, configure_logger
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-from sb3_mets.common.callbacks import METSEvalCallback, METSMetricsCallback
-from sb3_mets.common.cli import CLIError, parse_policy_kwargs
-from sb3_mets.common.progress_log import ContinuedCSVOutputFormat
+from sb3_mets.algos import ALGOS, env_needs
+from sb3_mets.cli import CLIError, parse_policy_kwargs
 from sb3_mets.envs import METSConfig, make_vec_env
+from sb3_mets.envs.config import with_required
+from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
+from sb3_mets.runs.files import default_config_path, read_zoo_entry
+from sb3_mets.runs.progress_log import ContinuedCSVOutputFormat
 
-__all__ = ["METSExperimentManager", "default_config_path", "EVAL_SEED_OFFSET"]
+__all__ = ["METSExperimentManager", "EVAL_SEED_OFFSET"]
 
 # the one addition to rl_zoo3's tables (see the module docstring); none of our names is one of rl_zoo3's
 ZOO_ALGOS.update(ALGOS)
@@ -142,11 +142,6 @@ def budget_overshoot(model, steps: int, n_uavs: int, already: int = 0) -> str | 
     )
 
 
-def default_config_path(algo: str) -> str:
-    """``zoo_configs/<algo>.yml`` of this project (beside the package, as in a source checkout)."""
-    return str(Path(__file__).resolve().parent.parent / "zoo_configs" / f"{algo}.yml")
-
-
 class METSExperimentManager(ExperimentManager):
     """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v1.
 
@@ -172,7 +167,8 @@ class METSExperimentManager(ExperimentManager):
         self.vec_env_kind, self.resume_run, self.optimize_metric = vec_env_kind, resume_run, optimize_metric
         self._cli_env_kwargs = dict(self.env_kwargs)
         self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
-        self.n_uavs = 3
+        #: UAVs per env copy, read from the scenario by read_hyperparameters
+        self.n_uavs: int | None = None
         #: set when Ctrl-C or SIGTERM stopped the training (the model is saved all the same)
         self.interrupted = False
         if self.resume_run is not None:
@@ -191,7 +187,7 @@ class METSExperimentManager(ExperimentManager):
         from collections import OrderedDict
         from pprint import pprint
 
-        from sb3_mets.common.cli import shorter_path
+        from sb3_mets.cli import shorter_path
 
         entry = self._config_entry()
         hyperparams = dict(entry)
@@ -212,18 +208,7 @@ class METSExperimentManager(ExperimentManager):
 
     def _config_entry(self) -> dict[str, Any]:
         """The ``-conf`` file's (or ``zoo_configs/ALGO.yml``'s) entry for this env id, else its ``default``."""
-        if not os.path.isfile(self.config):
-            raise CLIError(f"No hyperparameter file {self.config} for --algo {self.algo}; give one with -conf FILE.")
-        content = self._read_config_file()
-        key = self.env_name.gym_id
-        if not isinstance(content, dict) or not (key in content or "default" in content):
-            raise CLIError(f"{self.config} has no entry for {key!r} nor a 'default' one (RL Zoo format: env id keys).")
-        entry = content.get(key, content.get("default"))
-        if not isinstance(entry, dict) or "n_timesteps" not in entry:
-            raise CLIError(f"{self.config}: the {key!r} entry must be a mapping with at least n_timesteps.")
-        if not isinstance(entry.get("env_kwargs") or {}, dict):
-            raise CLIError(f"{self.config}: env_kwargs must be a mapping, got {entry['env_kwargs']!r}.")
-        return entry
+        return read_zoo_entry(self.config, self.env_name.gym_id, self.algo)
 
     def _merged_env_kwargs(self, yaml_env_kwargs: dict[str, Any], params_env_kwargs: Any) -> tuple[dict, dict]:
         """(training, evaluation) env kwargs: the config's, then ``-params env_kwargs:...`` (a string or a mapping),
@@ -235,12 +220,13 @@ class METSExperimentManager(ExperimentManager):
             raise CLIError(
                 f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {params_env_kwargs!r}."
             )
-        merged = {**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}
-        needs = {k: v for k, v in ALGO_ENV_KWARGS.get(self.algo, {}).items() if v is not None}
-        for k, v in needs.items():
-            if k in merged and merged[k] != v:
-                raise CLIError(f"--algo {self.algo} runs with {k}={v}, but the env kwargs ask for {k}={merged[k]}.")
-        merged.update(needs)
+        needs = env_needs(self.algo)
+        try:
+            merged = with_required(
+                {**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}, needs, f"--algo {self.algo}"
+            )
+        except ValueError as err:
+            raise CLIError(str(err)) from err
         eval_kwargs = {**merged, **(self._cli_eval_env_kwargs or {}), **needs}
         for kw in (merged, eval_kwargs):
             config = METSConfig.from_kwargs(**kw)  # ValueError names a bad key or value, before any folder exists
@@ -276,24 +262,6 @@ class METSExperimentManager(ExperimentManager):
                 f"{names}: not {'a hyperparameter' if len(unknown) == 1 else 'hyperparameters'} of {self.algo} "
                 f"(from {self.config} or -params); allowed: {listed}, policy_kwargs."
             )
-
-    def _read_config_file(self) -> Any:
-        """The -conf file: RL Zoo format (env-id keys), or a run's own ``METS-v1/config.yml`` (its hyperparameters,
-        as rl_zoo3 saves them, OrderedDicts included), read as Zoo format so that a run can be repeated from its
-        folder."""
-        from sb3_mets.common.run_files import read_run_yaml
-
-        try:
-            with open(self.config) as f:
-                content = yaml.safe_load(f)
-        except yaml.constructor.ConstructorError:
-            content = read_run_yaml(self.config)  # rl_zoo3's saved config.yml holds OrderedDicts
-        except yaml.YAMLError as err:
-            raise CLIError(f"{self.config} is not valid YAML: {err}") from err
-        key = self.env_name.gym_id
-        if isinstance(content, dict) and key not in content and "default" not in content and "n_timesteps" in content:
-            content = {key: content}
-        return content
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -366,16 +334,16 @@ class METSExperimentManager(ExperimentManager):
         Trial k is seeded ``seed + k`` (reproducible, and different layouts for different trials)."""
         import optuna
 
-        from sb3_mets.common.callbacks import METSTrialEvalCallback
-        from sb3_mets.common.mets_model import record_origin
+        from sb3_mets.common.provenance import record_origin
         from sb3_mets.hpo import SAMPLERS
+        from sb3_mets.runs.callbacks import METSTrialEvalCallback
 
         kwargs = self._hyperparams.copy()
-        sampled = SAMPLERS[self.algo](trial, 9, self.n_envs, {})
+        env = self.create_envs(self.n_envs, no_log=True)
+        sampled = SAMPLERS[self.algo](trial, env.action_space.n, self.n_envs, {})
         if "policy_kwargs" in sampled:
             sampled["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), **sampled["policy_kwargs"]}
         kwargs.update(sampled)
-        env = self.create_envs(self.n_envs, no_log=True)
         model = ALGOS[self.algo](env=env, seed=self.seed + trial.number, verbose=0, device=self.device, **kwargs)
         record_origin(model, self.algo)  # a trial's best model says what made it
         eval_env = self.create_envs(self.n_eval_envs, eval_env=True)
@@ -466,9 +434,9 @@ class METSExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------ training
     def setup_experiment(self):
-        """rl_zoo3's, then the model is given its records (:func:`~sb3_mets.common.mets_model.record_origin`: the
+        """rl_zoo3's, then the model is given its records (:func:`~sb3_mets.common.provenance.record_origin`: the
         algorithm's name, the env id and the scenario, saved in every .zip it writes; SB3's own PPOs have none)."""
-        from sb3_mets.common.mets_model import record_origin
+        from sb3_mets.common.provenance import record_origin
 
         results = super().setup_experiment()
         if results is not None:
@@ -479,17 +447,16 @@ class METSExperimentManager(ExperimentManager):
         """rl_zoo3's (``-i``, ``--resume``), refusing a model made by another sb3_mets algorithm first."""
         import zipfile
 
-        from sb3_mets.common.mets_model import ALGO_RECORD, _saved_data, wrong_model_problem
+        from sb3_mets.common.provenance import WrongModelError, check_model
 
-        flag = f"--resume {self.resume_run}: {self.trained_agent}" if self.resume_run else f"-i {self.trained_agent}"
-        data = _saved_data(self.trained_agent)
-        problem = wrong_model_problem(data, self.algo)
-        if problem is not None:
-            raise CLIError(f"{flag}: {problem[:-1]} (--algo {data[ALGO_RECORD]}).")
+        flag = f"--resume {self.resume_run}: " if self.resume_run else "-i "
         try:
+            check_model(self.trained_agent, self.algo, fix="--algo {made}")
             return super()._load_pretrained_agent(hyperparams, env)
+        except WrongModelError as err:
+            raise CLIError(f"{flag}{err}") from err
         except (ValueError, KeyError, zipfile.BadZipFile) as err:  # a zip that is not an SB3 model
-            raise CLIError(f"{flag} cannot be loaded as a {self.algo} model: {err}") from err
+            raise CLIError(f"{flag}{self.trained_agent} cannot be loaded as a {self.algo} model: {err}") from err
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         if self.resume_run is not None:  # the run's own config.yml and args.yml stay as they were

@@ -14,8 +14,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sb3_mets.common.cli import ArgumentParser, CLIError, add_policy_arguments, policy_from_arguments
-from sb3_mets.common.onnx_export import export_actor, sample_observations
+from sb3_mets.cli import ArgumentParser, CLIError, RunError, add_policy_arguments, policy_from_arguments
+from sb3_mets.runs.onnx_export import export_actor, sample_observations
 
 __all__ = ["build_parser", "export_actor", "main"]
 
@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError as err:
         print(f"error: {err.name} is missing; install the deploy extra: pip install 'sb3_mets[deploy]'.", file=sys.stderr)
         return 2
-    except (CLIError, ValueError, OSError) as err:
+    except (RunError, ValueError, OSError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     print(f"wrote {onnx_path} and {json_path} ({args.algo} actor from {model_path})")

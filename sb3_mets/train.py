@@ -46,7 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     reused) with the same names and defaults, then ours. ``--algo``, ``--env``, ``--vec-env`` and
     ``--optimize-metric`` are checked by :func:`main` (clear messages naming what is allowed) instead of argparse
     ``choices``; their help lists the allowed values (the algorithms from ``sb3_mets.algos``)."""
-    from sb3_mets.common.cli import (  # rl_zoo3's StoreDict eval()s the values
+    from sb3_mets.cli import (  # rl_zoo3's StoreDict eval()s the values
         TORCH_THREADS,
         ArgumentParser,
         StoreDict,
@@ -150,62 +150,11 @@ def _problem(args: argparse.Namespace) -> str | None:
     return None
 
 
-def _resume_arguments(run: str) -> list[str]:
-    """The command line that continues run folder ``run``: its args.yml, with its config.yml as -conf."""
-    from sb3_mets.common.cli import CLIError
-    from sb3_mets.common.run_files import read_run_yaml
-    from sb3_mets.envs.registration import RETIRED_ENV_IDS
-
-    for old, new in RETIRED_ENV_IDS.items():
-        if os.path.isdir(os.path.join(run, old)):
-            raise CLIError(
-                f"--resume {run!r}: this run was trained on {old}, whose rules were retired; train a new run on {new}."
-            )
-    params = os.path.join(run, "METS-v1")
-    for name in ("args.yml", "config.yml"):
-        if not os.path.isfile(os.path.join(params, name)):
-            raise CLIError(f"--resume {run!r}: no {name} in {params}; allowed: a run folder made by sb3_mets.train.")
-    model = os.path.join(run, "METS-v1.zip")
-    if not os.path.isfile(model):
-        raise CLIError(f"--resume {run!r}: no saved model METS-v1.zip in it to continue from.")
-    if not zipfile.is_zipfile(model):
-        raise CLIError(f"--resume {run}: {model} is not a saved model (no zip file): the run cannot go on from it.")
-    args = read_run_yaml(os.path.join(params, "args.yml"))
-    out = ["--algo", str(args["algo"]), "--env", "METS-v1", "-conf", os.path.join(params, "config.yml")]
-    flags = {
-        "n_timesteps": "-n",
-        "seed": "--seed",
-        "log_folder": "-f",
-        "eval_freq": "--eval-freq",
-        "eval_episodes": "--eval-episodes",
-        "n_eval_envs": "--n-eval-envs",
-        "save_freq": "--save-freq",
-        "num_threads": "--num-threads",
-        "device": "--device",
-        "log_interval": "--log-interval",
-        "verbose": "--verbose",
-    }
-    if isinstance(args.get("n_timesteps"), int) and args["n_timesteps"] <= 0:
-        del args["n_timesteps"]  # started without -n (recorded as rl_zoo3's -1): the config's budget
-    for key, flag in flags.items():
-        if args.get(key) is not None:
-            out += [flag, str(args[key])]
-    if args.get("eval_env_kwargs"):
-        out += ["--eval-env-kwargs", *(f"{k}:{v!r}" for k, v in args["eval_env_kwargs"].items())]
-    if args.get("tensorboard_log"):
-        out += ["-tb", str(args["tensorboard_log"])]
-    if args.get("save_replay_buffer"):
-        out.append("--save-replay-buffer")
-    if args.get("vec_env"):
-        out += ["--vec-env", str(args["vec_env"])]
-    return out
-
-
 def _check_writable(folder: str) -> None:
     """Fail before training, not after it, when the log folder cannot be written."""
     import tempfile
 
-    from sb3_mets.common.cli import CLIError
+    from sb3_mets.cli import CLIError
 
     try:
         os.makedirs(folder, exist_ok=True)
@@ -234,7 +183,7 @@ def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: 
     import numpy as np
     from stable_baselines3.common.utils import set_random_seed
 
-    from sb3_mets.common.cli import set_torch_threads
+    from sb3_mets.cli import set_torch_threads
     from sb3_mets.exp_manager import METSExperimentManager
 
     for module in args.gym_packages:
@@ -305,13 +254,6 @@ def _raise_interrupt(signum, frame):
     raise KeyboardInterrupt
 
 
-def resume_command(run: str) -> str:
-    """The command that continues run folder ``run``, with the interpreter that runs this one."""
-    from sb3_mets.common.cli import shorter_path
-
-    return f"{shorter_path(sys.executable)} -m sb3_mets.train --resume {run}"
-
-
 def _no_algorithm(parser: argparse.ArgumentParser) -> int:
     """``train`` without ``--algo``: its usage and the algorithms, not an hour of the default one."""
     from sb3_mets.algos import ALGOS
@@ -327,7 +269,8 @@ def _no_algorithm(parser: argparse.ArgumentParser) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     import sb3_mets  # noqa: F401  (registers METS-v1)
-    from sb3_mets.common.cli import CLIError
+    from sb3_mets.runs.errors import RunError
+    from sb3_mets.runs.resume import resume_arguments, resume_command
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -335,8 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     resume = args.resume
     if resume is not None:  # the run's own flags first; those given here come after, and win
         try:
-            args = parser.parse_args(_resume_arguments(resume) + argv)
-        except CLIError as err:
+            args = parser.parse_args(resume_arguments(resume) + argv)
+        except RunError as err:
             print(f"error: {err}", file=sys.stderr)
             return 2
     if args.algo is None:
@@ -380,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 2
-    except (CLIError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
+    except (RunError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
         _discard_empty_run(manager, resume)
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -390,7 +333,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _final_evaluation(manager, episodes: int) -> None:
-    from sb3_mets.common.runs import fly, load_policy, report_lines
+    from sb3_mets.runs.flights import fly
+    from sb3_mets.runs.policies import load_policy
+    from sb3_mets.runs.stats import report_lines
 
     path = os.path.join(manager.save_path, f"{manager.env_name}.zip")
     policy, env_kwargs = load_policy(manager.algo, path, {})

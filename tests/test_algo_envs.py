@@ -6,10 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mets import ETSMAPPO, IQL, QMIX
+from sb3_mets import ETSMAPPO, IQL, QMIX, make_vec_env
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-from sb3_mets.common.mets_model import METSModelMixin
-from sb3_mets.envs import EnvVersionError, make_vec_env
+from sb3_mets.envs import EnvVersionError
 
 
 @pytest.mark.parametrize("algo", sorted(ALGO_ENV_KWARGS))
@@ -49,19 +48,36 @@ def test_a_retired_or_unknown_env_id_is_refused():
         QMIX(env="CartPole-v1")
 
 
+def test_each_learner_declares_its_name_and_what_it_reads():
+    for name, cls in ALGOS.items():
+        if hasattr(cls, "algo_name"):  # ours; the independent PPOs are SB3's own classes
+            assert cls.algo_name == name and cls.env_reads == ALGO_ENV_KWARGS[name]
+    assert ALGO_ENV_KWARGS["ets_mappo"] == {"obs_type": "dict", "gcla": True}
+    assert ALGO_ENV_KWARGS["iql"] == ALGO_ENV_KWARGS["ippo"] == {"obs_type": "flat", "gcla": False}
+
+
+def test_the_env_layer_builds_what_a_learner_requires():
+    from sb3_mets.envs import make_vec_env as env_make_vec_env
+
+    venv = env_make_vec_env(1, required={"obs_type": "dict"}, required_by="MyLearner", max_steps=12)
+    assert venv.mets_config.obs_type == "dict" and venv.mets_config.max_steps == 12
+    with pytest.raises(ValueError, match=r"MyLearner runs with obs_type='dict', but obs_type='flat' was given"):
+        env_make_vec_env(1, required={"obs_type": "dict"}, required_by="MyLearner", obs_type="flat")
+
+
 def test_a_subclass_finds_its_registered_name():
     class MyETS(ETSMAPPO):
         pass
 
-    assert MyETS.registered_name() == "ets_mappo" and MyETS.make_env(1).mets_config.gcla
-    with pytest.raises(ValueError, match="not an sb3_mets algorithm"):
-        type("Alone", (METSModelMixin,), {}).registered_name()
+    assert MyETS.algo_name == "ets_mappo" and MyETS.make_env(1).mets_config.gcla
+    with pytest.raises(ValueError, match=r"MyETS runs with gcla=True, but gcla=False was given"):
+        MyETS.make_env(1, gcla=False)
 
 
 def test_the_exported_actor_builds_the_env_it_reads(tmp_path):
     pytest.importorskip("onnxruntime")
-    from sb3_mets.common.onnx_export import export_actor
     from sb3_mets.deploy import OnnxActor
+    from sb3_mets.runs.onnx_export import export_actor
 
     venv = make_vec_env(2, seed=5, algo="ets_mappo", agent_id=True, max_steps=12)
     model = ETSMAPPO("MAPPOPolicy", venv, seed=0)

@@ -27,6 +27,7 @@ def _venv(algo, copies=2, seed=0, **kw):
 
 
 # ---------------------------------------------------------------------------- each learner
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", sorted(BASELINES))
 def test_learn_save_load_in_a_fresh_process(algo, tmp_path):
     model = BASELINES[algo]("MultiInputPolicy" if algo != "iql" else "MlpPolicy", _venv(algo), seed=3, **SMALL)
@@ -254,6 +255,7 @@ def test_qmix_td_loss_is_the_one_asked():
 
 
 # ---------------------------------------------------------------------------- the CLI
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", sorted(BASELINES))
 def test_train_cli_end_to_end(algo, tmp_path):
     args = ["-n", "900", "--seed", "2", "-f", "logs", "--eval-freq", "450", "--eval-episodes", "2"]

@@ -6,8 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mets.common.collisions import collision_breakdown, fly_counting_collisions
-from sb3_mets.common.runs import fly, load_policy
+from sb3_mets.runs.collisions import collision_breakdown, fly_counting_collisions
+from sb3_mets.runs.flights import fly
+from sb3_mets.runs.policies import load_policy
 
 
 @pytest.mark.parametrize("env_kwargs", [{}, {"obstacle_radius": 0}])
@@ -53,9 +54,9 @@ def test_a_learners_breakdown_says_how_sure_it_was(algo, policy):
     """An untrained actor is close to uniform: the move taken at an avoidable collision had about 1/9, and the mass
     on the masked moves is about their share, counted here from the env's masks before each step."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-    from sb3_mets.common.runs import pettingzoo_flight
     from sb3_mets.envs import mets_v1
     from sb3_mets.envs.vec_env import make_vec_env
+    from sb3_mets.runs.flights import pettingzoo_flight
 
     kwargs = {**ALGO_ENV_KWARGS[algo], "agent_id": algo == "ippo"}
     model = ALGOS[algo](policy, make_vec_env(1, seed=0, **kwargs), seed=0, n_steps=50, batch_size=50)

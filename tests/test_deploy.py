@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-from sb3_mets.common.onnx_export import export_actor, sample_observations
 from sb3_mets.envs import make_vec_env
 from sb3_mets.mappo import MAPPO_VARIANTS
+from sb3_mets.runs.onnx_export import export_actor, sample_observations
 
 pytest.importorskip("onnxruntime")
 
@@ -48,6 +48,7 @@ def test_onnx_actor_gives_the_models_actions(algo, tmp_path):
         actor.predict(np.full_like(obs[:2], np.nan))
 
 
+@pytest.mark.slow
 def test_deploy_needs_neither_torch_nor_pickle(tmp_path):
     model, env_kwargs = _model("mappo")
     onnx_path, _ = export_actor(model, str(tmp_path / "actor.onnx"), "mappo", env_kwargs)
@@ -69,6 +70,7 @@ def test_deploy_needs_neither_torch_nor_pickle(tmp_path):
     assert modules == "False False"
 
 
+@pytest.mark.slow
 def test_export_cli(tmp_path):
     model, _ = _model("iql")
     model.save(tmp_path / "m.zip")
@@ -99,6 +101,7 @@ def test_export_cli(tmp_path):
     assert bad.returncode == 2 and "planner" in bad.stderr and "Traceback" not in bad.stderr
 
 
+@pytest.mark.slow
 def test_onnx_actor_flies_the_batch_env_without_torch(tmp_path):
     # README's torch-free simulation: the exported actor on METSBatchEnv, against the SB3 model on METSVecEnv
     from sb3_mets.envs import METSVecEnv

@@ -59,7 +59,7 @@ BEING_REWRITTEN = {
     "sb3_mets/plots.py",
     "sb3_mets/train.py",
     "sb3_mets/exp_manager.py",
-    "sb3_mets/common/cli.py",
+    "sb3_mets/cli.py",
 }
 #: the files that must not cite the design notes: the package but the files being rewritten, the tests, the
 #: configs and the examples (README.md and docs/*.md: below)

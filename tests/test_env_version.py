@@ -13,7 +13,7 @@ import gymnasium
 import pytest
 
 import sb3_mets
-from sb3_mets.common.mets_model import env_version_problem
+from sb3_mets.common.provenance import env_version_problem
 from sb3_mets.envs import make_vec_env
 from sb3_mets.envs.registration import ENV_ID, EnvVersionError, env_module
 
@@ -45,6 +45,7 @@ def test_retired_id_refused_by_gymnasium_make():
         gymnasium.make("METS-v0")
 
 
+@pytest.mark.slow
 def test_retired_id_refused_by_enjoy(tmp_path):
     proc = _run("sb3_mets.enjoy", "--env", "METS-v0", "--algo", "lawnmower", "--episodes", "1", cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
@@ -99,7 +100,7 @@ def _edit_data(src, dst, edit):
             zout.writestr(item, content)
 
 
-def _saved_data(path):
+def saved_data(path):
     with zipfile.ZipFile(path) as archive:
         return json.loads(archive.read("data"))
 
@@ -107,7 +108,7 @@ def _saved_data(path):
 def test_a_model_records_its_env_id_and_loads(models):
     from sb3_mets.mappo import MAPPO
 
-    assert _saved_data(models / "v1.zip")["env_id"] == "METS-v1"
+    assert saved_data(models / "v1.zip")["env_id"] == "METS-v1"
     assert MAPPO.load(models / "v1.zip").env_id == "METS-v1"
     assert MAPPO.load(io.BytesIO((models / "v1.zip").read_bytes())).env_id == "METS-v1"
     assert MAPPO.load(models / "v1").env_id == "METS-v1"  # SB3 adds the suffix
@@ -128,6 +129,7 @@ def test_a_model_of_metsv0_refuses_to_load(models, name):
         MAPPO.load(buffer)
 
 
+@pytest.mark.slow
 def test_enjoy_evaluate_export_refuse_a_metsv0_model(models, tmp_path, capsys):
     from sb3_mets import evaluate, export
 
@@ -141,6 +143,7 @@ def test_enjoy_evaluate_export_refuse_a_metsv0_model(models, tmp_path, capsys):
     assert not list(tmp_path.glob("x*"))
 
 
+@pytest.mark.slow
 def test_train_refuses_to_continue_a_metsv0_model(models, tmp_path):
     proc = _run("sb3_mets.train", "--algo", "mappo", "-i", str(models / "v0.zip"), "-f", "logs", "-n", "60", cwd=tmp_path)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
@@ -159,6 +162,7 @@ def test_env_version_problem():
     )
 
 
+@pytest.mark.slow
 def test_import_sb3_mets_needs_no_torch_and_gives_the_sb3_family_names():
     code = (
         "import sys\n"
@@ -167,7 +171,7 @@ def test_import_sb3_mets_needs_no_torch_and_gives_the_sb3_family_names():
         "from sb3_mets import ETSMAPPO, GreedyEntropy, make_vec_env\n"
         "from sb3_mets import MAPPO, STEEMAPPO, GCLAMAPPO, QMIX, IQL, MADDPG, MATD3\n"
         "from sb3_mets.mappo import ETSMAPPO as E\n"
-        "assert ETSMAPPO is E and make_vec_env.__module__ == 'sb3_mets.envs.vec_env'\n"
+        "assert ETSMAPPO is E and make_vec_env.__module__ == 'sb3_mets.runs.vec_env'\n"
         "assert {'ETSMAPPO', 'QMIX', 'make_vec_env'} <= set(sb3_mets.__all__) <= set(dir(sb3_mets))\n"
         "try:\n"
         "    sb3_mets.PPO\n"

@@ -55,6 +55,7 @@ def tiny_model(tmp_path_factory):
     return folder / "tiny.zip"
 
 
+@pytest.mark.slow
 def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
     args = ["--algo", "mappo", "--model", str(tiny_model), "--episodes", "3", "--seed", "7"]
     a = _evaluate(*args, "--out", "a/run", cwd=tmp_path)
@@ -74,6 +75,7 @@ def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
     assert data["summary"]["length"]["mean"] == 30 and data["env_kwargs"]["n_targets"] == 5
 
 
+@pytest.mark.slow
 def test_evaluate_with_the_collision_breakdown_gives_the_same_episodes(tiny_model, tmp_path):
     """``--collisions`` flies the episodes once, through the PettingZoo env: the metrics are those of the plain
     evaluation (the batched VecEnv's), and the breakdown's total is their collisions."""
@@ -88,6 +90,7 @@ def test_evaluate_with_the_collision_breakdown_gives_the_same_episodes(tiny_mode
     assert data["collision_breakdown"]["collisions"] == pytest.approx(data["summary"]["collisions"]["mean"])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("planner", ["random", "lawnmower", "greedy_entropy"])
 def test_evaluate_planners(planner, tmp_path):
     proc = _evaluate("--algo", planner, "--episodes", "2", "--seed", "3", cwd=tmp_path)
@@ -95,6 +98,7 @@ def test_evaluate_planners(planner, tmp_path):
     _check_files(tmp_path / "evaluation" / f"{planner}_seed3", 2, 3)
 
 
+@pytest.mark.slow
 def test_evaluate_bad_input(tmp_path):
     proc = _evaluate("--algo", "mappo", "--model", "missing.zip", cwd=tmp_path)
     assert proc.returncode == 2 and "No model file 'missing.zip'" in proc.stderr and "Traceback" not in proc.stderr
@@ -105,8 +109,10 @@ def test_evaluate_bad_input(tmp_path):
 
 
 def test_fly_seeds_episode_i_with_seed_plus_i_whatever_the_batch():
-    from sb3_mets.common import runs
-    from sb3_mets.common.runs import fly, load_policy, summary_rows
+    from sb3_mets.runs import flights as runs
+    from sb3_mets.runs.flights import fly
+    from sb3_mets.runs.policies import load_policy
+    from sb3_mets.runs.stats import summary_rows
 
     planner, kwargs = load_policy("greedy_entropy", None, {"max_steps": 15})
     together = fly(planner, kwargs, 3, seed=40)

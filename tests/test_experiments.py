@@ -34,6 +34,7 @@ def protocol(tmp_path_factory):
     return out, proc
 
 
+@pytest.mark.slow
 def test_every_table_and_figure(protocol):
     out, proc = protocol
     for name in TABLES:
@@ -84,6 +85,7 @@ def test_every_table_and_figure(protocol):
     assert "Table 2" in report and "Every training also had `-params n_envs:2`" in report  # the rows' non-zoo values
 
 
+@pytest.mark.slow
 def test_a_second_run_reuses_the_trainings(protocol):
     out, _ = protocol
     model = out / "runs" / "seed_1" / "mappo" / "METS-v1_1" / "METS-v1.zip"
@@ -95,6 +97,7 @@ def test_a_second_run_reuses_the_trainings(protocol):
     assert len(json.loads((out / "protocol_runs.json").read_text())) == 2  # each run's training phase is recorded
 
 
+@pytest.mark.slow
 def test_a_crashed_training_is_redone(protocol, tmp_path):
     import shutil
 
@@ -114,6 +117,7 @@ def test_a_crashed_training_is_redone(protocol, tmp_path):
     assert (copy / "tables" / "training_time.md").is_file()
 
 
+@pytest.mark.slow
 def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_path):
     import shutil
 
@@ -131,6 +135,7 @@ def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_
         assert [r["algorithms"] for r in csv.DictReader(f)] == ["MAPPO", "lawnmower (planner)"]
 
 
+@pytest.mark.slow
 def test_other_learners_trained_into_the_folder_are_extra_rows_of_tables_2_to_4(protocol, tmp_path):
     """``--algos ippo`` into the protocol's folder, then the protocol without ``--algos``: IPPO is an extra row of
     Table 2 (over seeds and seed by seed too) and of the generalization Tables 3 and 4, not of the figures, the
@@ -169,6 +174,7 @@ def test_other_learners_trained_into_the_folder_are_extra_rows_of_tables_2_to_4(
     assert json.loads((copy / "protocol.json").read_text())["algos"] == ["mappo", "iql", "ippo"]
 
 
+@pytest.mark.slow
 @pytest.mark.xdist_group("test_experiments_stop")  # needs no fixture: free to run beside the module's others
 def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     """SIGTERM to the protocol: the training under way saves its model, the command exits 130; run again, the
@@ -204,6 +210,7 @@ def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     assert done["seconds"] == pytest.approx(sum(a["seconds"] for a in attempts))
 
 
+@pytest.mark.slow
 def test_bad_arguments(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "sb3_mets.experiments", "paper", "--algos", "dqn", "--out", str(tmp_path)],

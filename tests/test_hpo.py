@@ -139,6 +139,7 @@ def test_sampler_asks_only_its_space():
         SAMPLERS["qmix"](optuna.trial.FixedTrial({k: v for k, v in Q_PARAMS.items() if k != "train_freq"}), 9, 2, {})
 
 
+@pytest.mark.slow
 def test_two_workers_share_one_journal_study(tmp_path):
     storage = str(tmp_path / "study.log")
     workers = [
@@ -184,6 +185,7 @@ def test_two_workers_share_one_journal_study(tmp_path):
     assert f"- {best.params['n_epochs']}\n" in config.split("n_epochs")[1][:40]
 
 
+@pytest.mark.slow
 def test_a_resumed_search_draws_new_trials(tmp_path):
     """Run again on its study, the search does not draw its first trials again (its sampler is seeded --seed plus
     the trials the study has)."""
@@ -251,6 +253,7 @@ def _ids(name):
     return entry.pw_uid, entry.pw_gid
 
 
+@pytest.mark.slow
 def test_two_workers_share_one_postgresql_study(postgres, tmp_path):
     workers = [_search(tmp_path, postgres, "pg", "--n-trials", "3", "--max-total-trials", "3", wait=False) for _ in range(2)]
     for w in workers:
@@ -259,6 +262,7 @@ def test_two_workers_share_one_postgresql_study(postgres, tmp_path):
     _check_shared_study(optuna.load_study(study_name="pg", storage=postgres), 3)
 
 
+@pytest.mark.slow
 def test_bad_optimize_metric(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "sb3_mets.train", "--algo", "mappo", "-optimize", "--optimize-metric", "speed"],

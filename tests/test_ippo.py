@@ -144,7 +144,7 @@ class MaskSpy:
 def test_maskable_ppo_evaluation_never_takes_a_masked_move():
     from sb3_contrib import MaskablePPO
 
-    from sb3_mets.common.runs import evaluate_team
+    from sb3_mets.runs.flights import evaluate_team
 
     venv = make_vec_env(2, seed=3, n_obstacles=60, max_steps=20, agent_id=True)
     model = MaskablePPO("MlpPolicy", venv, n_steps=20, batch_size=60, n_epochs=1, seed=1)
@@ -196,8 +196,8 @@ def test_mask_known_obstacles_is_off_by_default():
 def test_mask_known_obstacles_mappo_never_takes_a_masked_move(tmp_path):
     import torch as th
 
-    from sb3_mets.common.runs import evaluate_team
     from sb3_mets.mappo import MAPPO
+    from sb3_mets.runs.flights import evaluate_team
 
     model = _mappo(True)
     check = RolloutMasks()
@@ -223,6 +223,7 @@ def test_mask_known_obstacles_mappo_never_takes_a_masked_move(tmp_path):
     assert spy.constrained > 20 and spy.masked_moves == 0
 
 
+@pytest.mark.slow
 def test_sb3_contrib_is_not_imported_by_import_sb3_mets():
     code = "import sys, sb3_mets, sb3_mets.envs; print('torch' in sys.modules, 'sb3_contrib' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout

@@ -179,7 +179,7 @@ def test_training_unroll_from_stored_states_reproduces_rollout_values():
 @pytest.mark.parametrize("name", sorted(MAPPO_VARIANTS))
 def test_short_learn_each_variant(name, tmp_path):
     cls = MAPPO_VARIANTS[name]
-    model = cls("MAPPOPolicy", _venv(gcla=cls.gcla), seed=0, **SMALL)
+    model = cls("MAPPOPolicy", _venv(gcla=cls.env_reads["gcla"]), seed=0, **SMALL)
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(240)
     assert model.num_timesteps >= 240
@@ -235,6 +235,7 @@ np.save(sys.argv[2], model.predict(obs, deterministic=True)[0])
 """
 
 
+@pytest.mark.slow
 def test_save_load_in_fresh_process_gives_same_actions(tmp_path):
     model = ETSMAPPO("MAPPOPolicy", _venv(gcla=True), seed=0, **SMALL)
     model.learn(120)

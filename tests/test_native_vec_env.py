@@ -128,6 +128,7 @@ print(sorted(m for m in ("torch", "stable_baselines3", "supersuit") if m in sys.
 """
 
 
+@pytest.mark.slow
 def test_batch_env_runs_without_sb3_or_torch():
     import subprocess
     import sys

@@ -31,6 +31,7 @@ def _trainings_of(out: str) -> list[int]:
     return pids
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not os.path.isdir("/proc"), reason="finds the training processes through /proc")
 def test_tiny_grid_on_local_ray_survives_a_killed_training(tmp_path):
     out = str(tmp_path / "grid")

@@ -183,6 +183,7 @@ def test_without_rliable_the_error_names_the_extra(monkeypatch):
         reliable.aggregate_iqm(np.ones((2, 2)))
 
 
+@pytest.mark.slow
 def test_import_sb3_mets_needs_no_rliable():
     code = "import sys, sb3_mets, sb3_mets.experiments; print('rliable' in sys.modules, 'torch' in sys.modules)"
     assert subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split() == [

@@ -36,6 +36,7 @@ def _evaluations(run):
         return {k: data[k].tolist() for k in data.files}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algo", sorted(TINY))
 def test_same_seed_same_curve_and_a_run_folder_repeats_it(algo, tmp_path):
     a = _train(tmp_path, "a", algo, "-params", *TINY[algo])

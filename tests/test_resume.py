@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from sb3_mets.train import main, resume_command
+from sb3_mets.runs.resume import resume_command
+from sb3_mets.train import main
 
 ROOT = Path(__file__).resolve().parent.parent
 #: one rollout is 50 steps x 2 env copies x 3 UAVs = 300 agent-steps
@@ -66,6 +67,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES)
 def test_any_run_resumes_with_the_command_it_prints(case, tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
@@ -92,6 +94,7 @@ def test_any_run_resumes_with_the_command_it_prints(case, tmp_path, monkeypatch,
         assert "already has 1200 of 600 timesteps: nothing to do" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_the_readme_main_job_resumes_with_the_command_it_prints(tmp_path):
     """``bash scripts/bootstrap.sh train`` (the README's main job, without -n), stopped with Ctrl-C; the command it
     prints, run from the repository root, goes on from where it stopped and stops again with Ctrl-C."""
@@ -141,7 +144,7 @@ def test_the_default_torch_threads_and_the_progress_bar(tmp_path, monkeypatch):
     import torch
     from stable_baselines3.common.callbacks import ProgressBarCallback
 
-    from sb3_mets.common.cli import TORCH_THREADS, set_torch_threads
+    from sb3_mets.cli import TORCH_THREADS, set_torch_threads
     from sb3_mets.experiments.jobs import TrainJob
     from sb3_mets.train import build_parser
 

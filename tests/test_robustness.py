@@ -65,6 +65,7 @@ def _num_timesteps(path):
     return data["num_timesteps"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "algo, sig, extra",
     [("mappo", signal.SIGINT, TINY_MAPPO), ("qmix", signal.SIGTERM, [*TINY_QMIX, "--save-replay-buffer"])],
@@ -101,6 +102,7 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
     assert len((run / "monitor.csv").read_text().splitlines()) > monitor_before
 
 
+@pytest.mark.slow
 def test_resume_of_a_folder_that_is_not_a_run(tmp_path):
     proc = _train("--resume", "nowhere", cwd=tmp_path)
     _, err = proc.communicate(timeout=120)
@@ -164,6 +166,7 @@ def test_a_crash_while_saving_a_model_keeps_the_old_one(tmp_path, monkeypatch):
     IQL.load(tmp_path / "m.zip")  # still a readable model
 
 
+@pytest.mark.slow
 def test_an_unwritable_log_folder_stops_before_training(tmp_path):
     (tmp_path / "a_file").write_text("x")
     proc = _train("--algo", "mappo", "-n", "600", "-f", "a_file/logs", *TINY_MAPPO, cwd=tmp_path)

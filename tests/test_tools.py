@@ -18,6 +18,7 @@ def _run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
+@pytest.mark.slow
 def test_demo_prints_metrics_and_writes_picture(tmp_path):
     out = tmp_path / "demo"
     proc = _run("sb3_mets.demo", "--episodes", "2", "--seed", "3", "--out", str(out))
@@ -44,6 +45,7 @@ def test_demo_is_reproducible_and_planner_beats_random(tmp_path):
     assert np.mean([m["collisions"] for m in a]) < np.mean([m["collisions"] for m in r])
 
 
+@pytest.mark.slow
 def test_demo_bad_scenario_value_is_a_clear_error(tmp_path):
     proc = _run("sb3_mets.demo", "--episodes", "1", "--out", str(tmp_path), "--env-kwargs", "sensor_p:1.5")
     assert proc.returncode == 2
@@ -52,6 +54,7 @@ def test_demo_bad_scenario_value_is_a_clear_error(tmp_path):
     assert proc.returncode == 2 and "key:value" in proc.stderr
 
 
+@pytest.mark.slow
 def test_benchmark_env_prints_and_writes_json(tmp_path):
     path = tmp_path / "bench.json"
     proc = _run("sb3_mets.benchmark", "env", "--seconds", "0.05", "--repeats", "2", "--json", str(path))
@@ -75,9 +78,10 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
     assert data["machine"]["cpu_count"] == os.cpu_count()
 
 
+@pytest.mark.slow
 def test_benchmark_train_and_latency_functions(tmp_path):
     from sb3_mets.benchmark import bench_train
-    from sb3_mets.common.measure import bench_latency
+    from sb3_mets.runs.measure import bench_latency
 
     parts = []
     median, rates = bench_train("mappo", repeats=1, rollouts=1, parts=parts)
@@ -112,6 +116,7 @@ def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatc
     assert hp["critic_epochs"] == 2 and hp["n_envs"] == 4 and hp["n_epochs"] == 5 and "n_timesteps" not in hp
 
 
+@pytest.mark.slow
 def test_benchmark_rejects_unknown_algo():
     proc = _run("sb3_mets.benchmark", "train", "--algo", "dqn")
     assert proc.returncode == 2 and "--algo 'dqn' is unknown" in proc.stderr
@@ -140,6 +145,7 @@ def test_lawnmower_paths_cover_the_map_and_it_flies_them():
     assert (planner._progress <= 2).all()
 
 
+@pytest.mark.slow
 def test_soak_runs_the_episodes_and_samples_memory():
     from sb3_mets.benchmark import soak
 
@@ -150,7 +156,7 @@ def test_soak_runs_the_episodes_and_samples_memory():
 
 
 def test_policy_kwargs_strings_are_read_without_eval():
-    from sb3_mets.common.cli import CLIError, parse_policy_kwargs
+    from sb3_mets.cli import CLIError, parse_policy_kwargs
 
     assert parse_policy_kwargs("dict(net_arch=[64, 64], mixer_embed_dim=32)") == {"net_arch": [64, 64], "mixer_embed_dim": 32}
     assert parse_policy_kwargs("{'net_arch': [32]}") == {"net_arch": [32]}
@@ -160,7 +166,7 @@ def test_policy_kwargs_strings_are_read_without_eval():
 
 
 def test_key_value_items_keep_a_dict_string_whose_colons_are_not_yaml():
-    from sb3_mets.common.cli import parse_env_kwargs, parse_policy_kwargs
+    from sb3_mets.cli import parse_env_kwargs, parse_policy_kwargs
 
     text = "dict(net_arch=[64, 64], critic_extractor_kwargs={'pool': 1})"
     items = parse_env_kwargs([f"policy_kwargs:{text}", "gcla:True", "grid:[30, 30]", "sched:lin_5e-4", "m:{a: 1}"])

@@ -55,6 +55,7 @@ def trained(tmp_path_factory):
     return cwd, proc
 
 
+@pytest.mark.slow
 def test_train_writes_the_rl_zoo_layout(trained):
     cwd, proc = trained
     run = cwd / "logs" / "ets_mappo" / "METS-v1_1"
@@ -89,6 +90,7 @@ def test_train_writes_the_rl_zoo_layout(trained):
         assert "coverage_rate" in f.read()
 
 
+@pytest.mark.slow
 def test_continue_training_and_enjoy(trained):
     cwd, _ = trained
     first = cwd / "logs" / "ets_mappo" / "METS-v1_1" / "METS-v1.zip"
@@ -119,6 +121,7 @@ def test_continue_training_and_enjoy(trained):
         assert gif.n_frames == 51  # the reset picture and 50 steps
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -160,6 +163,7 @@ def test_bad_input_exits_clearly_and_leaves_runs_untouched(trained, args, messag
     assert _digest(cwd / "logs") == before
 
 
+@pytest.mark.slow
 def test_params_env_kwargs_update_the_configs_as_env_kwargs_do(tmp_path):
     """``-params env_kwargs:dict(...)`` (what ``experiments paper -params`` passes on) updates the zoo config's
     env_kwargs key by key, under ``--env-kwargs``: the GCLA row keeps its ``gcla: true`` and ``agent_id``."""
@@ -173,6 +177,7 @@ def test_params_env_kwargs_update_the_configs_as_env_kwargs_do(tmp_path):
     assert scenario["gcla"] is True and scenario["agent_id"] is True  # the zoo config's, kept
 
 
+@pytest.mark.slow
 def test_enjoy_bad_model_and_planner(tmp_path):
     proc = _run("sb3_mets.enjoy", "--algo", "mappo", "--model", "missing.zip", cwd=tmp_path)
     assert proc.returncode == 2 and "No model file" in proc.stderr
@@ -183,6 +188,7 @@ def test_enjoy_bad_model_and_planner(tmp_path):
     assert proc.returncode == 0 and "coverage_rate" in proc.stdout
 
 
+@pytest.mark.slow
 def test_schedules_tensorboard_and_checkpoints(tmp_path):
     (tmp_path / "my.yml").write_text(
         "METS-v1:\n  n_timesteps: 1200\n  policy: MAPPOPolicy\n  n_envs: 2\n  n_steps: 50\n  batch_size: 300\n"
@@ -219,11 +225,12 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
 
     model = MAPPO.load(run / "METS-v1.zip")
     assert model.policy.net_arch == [32, 32] and model.env_config["max_steps"] == 20
-    from sb3_mets.common.run_files import read_run_yaml
+    from sb3_mets.runs.files import read_run_yaml
 
     assert read_run_yaml(str(run / "METS-v1" / "args.yml"))["vec_env"] == "supersuit"
 
 
+@pytest.mark.slow
 def test_an_eval_freq_above_the_budget_evaluates_once_at_the_end(tmp_path):
     args = [a if a != "600" else "100000" for a in TINY]  # --eval-freq 100000 > -n 1200
     proc = _run("sb3_mets.train", "--algo", "mappo", "-f", "logs", *args, cwd=tmp_path)

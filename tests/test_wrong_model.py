@@ -16,7 +16,7 @@ def models(tmp_path_factory):
     plain PPO zip with no records."""
     from stable_baselines3 import PPO
 
-    from sb3_mets.common.mets_model import record_origin
+    from sb3_mets.common.provenance import record_origin
     from sb3_mets.mappo import ETSMAPPO, MAPPO
 
     folder = tmp_path_factory.mktemp("models")
@@ -30,10 +30,10 @@ def models(tmp_path_factory):
 
 
 def test_a_zip_says_what_made_it(models):
-    from sb3_mets.common.mets_model import _saved_data
+    from sb3_mets.common.provenance import saved_data
 
-    assert _saved_data(models / "ets.zip")["sb3_mets_algo"] == "ets_mappo"
-    data = _saved_data(models / "ippo.zip")
+    assert saved_data(models / "ets.zip")["sb3_mets_algo"] == "ets_mappo"
+    data = saved_data(models / "ippo.zip")
     assert data["sb3_mets_algo"] == "ippo" and data["env_id"] == "METS-v1" and data["env_config"]["max_steps"] == 20
 
 
@@ -43,7 +43,7 @@ def test_a_zip_says_what_made_it(models):
 )
 def test_load_as_another_algorithm_is_refused(models, cls, zip_name, made):
     import sb3_mets
-    from sb3_mets.common.mets_model import WrongModelError
+    from sb3_mets.common.provenance import WrongModelError
 
     asked = {"ETSMAPPO": "ets_mappo", "MAPPO": "mappo"}[cls]
     with pytest.raises(WrongModelError) as info:
@@ -68,10 +68,10 @@ def test_the_clis_refuse_with_both_names(models, capsys, tool, asked, zip_name, 
 
 
 def test_experiments_refuse_a_wrong_model(models, tmp_path):
-    from sb3_mets.common.cli import CLIError
     from sb3_mets.experiments.jobs import EvalJob
+    from sb3_mets.runs import RunError
 
-    with pytest.raises(CLIError, match="made by ets_mappo .* not by mappo"):
+    with pytest.raises(RunError, match="made by ets_mappo .* not by mappo"):
         EvalJob("mappo", str(models / "ets.zip"), 1, (), 1, 0, str(tmp_path)).run()
 
 

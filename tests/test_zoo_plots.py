@@ -63,6 +63,7 @@ def _zoo_plot(monkeypatch, tool, *argv):
     return shown
 
 
+@pytest.mark.slow
 def test_monitor_counts_agent_steps_as_the_budget_and_evaluations_do(logs):
     from stable_baselines3.common.monitor import load_results
 
@@ -72,6 +73,7 @@ def test_monitor_counts_agent_steps_as_the_budget_and_evaluations_do(logs):
     assert frame["l"].sum() == 1200 == np.load(run / "evaluations.npz")["timesteps"][-1]
 
 
+@pytest.mark.slow
 def test_plot_train_on_logs_in_agent_steps(logs, monkeypatch):
     shown = _zoo_plot(monkeypatch, "plot_train", "-a", "mappo", "-e", "METS-v1", "-f", str(logs / "logs"), "-w", "2")
     (line,) = shown[0].axes[0].get_lines()
@@ -79,6 +81,7 @@ def test_plot_train_on_logs_in_agent_steps(logs, monkeypatch):
     assert x[-1] == 1200 and np.all(np.diff(x) == 30)  # a copy's episode: 10 env steps of 3 UAVs, 30 agent-steps
 
 
+@pytest.mark.slow
 def test_all_plots_on_logs_and_on_the_protocols_runs(logs, protocol, monkeypatch, capsys, tmp_path):
     for folder, trials in ((logs / "logs", 1), (protocol, 2)):
         post = tmp_path / f"post{trials}"
@@ -93,6 +96,7 @@ def test_all_plots_on_logs_and_on_the_protocols_runs(logs, protocol, monkeypatch
     assert (protocol / "mappo" / "METS-v1_2").resolve() == (protocol / "runs" / "seed_2" / "mappo" / "METS-v1_1")
 
 
+@pytest.mark.slow
 def test_load_checkpoints_as_the_zoos_enjoy(logs):
     run = logs / "logs" / "mappo" / "METS-v1_1"
     assert sorted(p.name for p in run.glob("rl_model_*_steps.zip")) == ["rl_model_1200_steps.zip", "rl_model_600_steps.zip"]
@@ -109,6 +113,7 @@ def test_load_checkpoints_as_the_zoos_enjoy(logs):
     assert proc.returncode == 2 and "not allowed with argument" in proc.stderr
 
 
+@pytest.mark.slow
 def test_enjoy_and_evaluate_fly_a_protocol_seed_through_its_zoo_link(protocol):
     common = ["--algo", "mappo", "-f", str(protocol), "--episodes", "1"]
     proc = _run("sb3_mets.enjoy", *common, "--exp-id", "2", "--no-render", cwd=protocol)
@@ -178,6 +183,7 @@ def test_all_plots_merges_a_resumed_run_with_fewer_evaluations_given_min(resumed
     assert sorted(map(tuple, curve["mean_per_eval"].T.tolist())) == [(30, 60, 90), (30, 69, 99), (60, 90, 120)]
 
 
+@pytest.mark.slow
 def test_the_plots_write_an_image_without_a_display(resumed_runs):
     pytest.importorskip("seaborn", reason="the plots extra (pip install -e '.[plots]') is not installed")
     import os

@@ -64,8 +64,13 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
     :param n_agents: UAVs per env copy; None: read from the METS env's config
     """
 
-    #: the learner reads the global state (needs Dict observations)
-    uses_state: ClassVar[bool] = True
+    #: the env values the learner reads: the Dict observation (its networks read the global state), GCLA off
+    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "dict", "gcla": False}
+
+    @property
+    def uses_state(self) -> bool:
+        """Whether the learner reads the global state (the Dict observation's ``"state"``)."""
+        return self.env_reads["obs_type"] == "dict"
 
     def __init__(
         self,

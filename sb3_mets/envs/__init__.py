@@ -7,9 +7,9 @@ which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does 
 
 from __future__ import annotations
 
-from sb3_mets.common.lazy import lazy_attributes
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import ACTION_NAMES, METRIC_KEYS, METSCore
+from sb3_mets.envs.lazy import lazy_attributes
 from sb3_mets.envs.mets_v1 import METSParallelEnv, parallel_env, raw_env
 from sb3_mets.envs.registration import ENV_ID, ENV_IDS, EnvVersionError, make, register_envs
 

@@ -9,7 +9,7 @@ from typing import Any
 
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 
-__all__ = ["METSConfig", "OBS_TYPES"]
+__all__ = ["METSConfig", "OBS_TYPES", "with_required"]
 
 OBS_TYPES = ("flat", "dict")
 
@@ -174,3 +174,14 @@ class METSConfig:
         bx, by = self.base
         nx, ny = self.grid_size
         return (min(bx + 1, nx - 1) - max(bx - 1, 0) + 1) * (min(by + 1, ny - 1) - max(by - 1, 0) + 1)
+
+
+def with_required(given: dict[str, Any], required: dict[str, Any] | None, required_by: str) -> dict[str, Any]:
+    """``given`` (scenario values) with the ``required`` ones a learner reads set; ValueError for a given value
+    that contradicts one, naming ``required_by`` (e.g. "algo='ets_mappo'")."""
+    for key, value in (required or {}).items():
+        if key in given and given[key] != value:
+            raise ValueError(
+                f"{required_by} runs with {key}={value!r}, but {key}={given[key]!r} was given; allowed: {value!r}."
+            )
+    return {**given, **(required or {})}

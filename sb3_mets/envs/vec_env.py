@@ -23,7 +23,7 @@ import supersuit as ss
 from stable_baselines3.common.vec_env import VecMonitor
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-from sb3_mets.envs.config import METSConfig
+from sb3_mets.envs.config import METSConfig, with_required
 from sb3_mets.envs.core import METRIC_KEYS, check_actions
 from sb3_mets.envs.mets_v1 import METSParallelEnv
 
@@ -145,7 +145,8 @@ def make_vec_env(
     vec_env: str = "native",
     render_mode: str | None = None,
     monitor_append: bool = False,
-    algo: str | None = None,
+    required: dict[str, Any] | None = None,
+    required_by: str = "the learner",
     **kwargs: Any,
 ):
     """A parameter-shared SB3 VecEnv of ``n_copies`` METS-v1 envs: ``n_copies * n_uavs`` slots, the UAVs of a
@@ -159,10 +160,9 @@ def make_vec_env(
     :param vec_env: ``"native"`` (:class:`METSVecEnv`, one batched core) or ``"supersuit"``
     :param render_mode: None or ``"rgb_array"``
     :param monitor_append: append to an existing ``monitor.csv`` (a resumed run) instead of replacing it
-    :param algo: an sb3_mets algorithm's name (``sb3_mets.algos.ALGOS``): the env values it needs
-        (``ALGO_ENV_KWARGS``: the Dict observation for the learners that read the global state, GCLA for the
-        GCLA rows) are set, e.g. ``make_vec_env(8, algo="ets_mappo")``; a value given that contradicts them
-        raises ValueError
+    :param required: env values a learner reads (its ``env_reads``), set over the others; a value given that
+        contradicts one raises ValueError naming ``required_by``. ``sb3_mets.make_vec_env(n, algo=NAME)`` gives
+        a registered algorithm's
     """
     if not isinstance(n_copies, (int, np.integer)) or n_copies < 1:
         raise ValueError(f"n_copies={n_copies!r} is invalid; allowed: an integer >= 1.")
@@ -170,8 +170,8 @@ def make_vec_env(
         raise ValueError(f"vec_env={vec_env!r} is invalid; allowed: {', '.join(repr(k) for k in VEC_ENV_KINDS)}.")
     given = config.to_dict() if config is not None else kwargs
     config = config if config is not None else METSConfig.from_kwargs(**kwargs)
-    if algo is not None:
-        config = _config_for_algo(algo, config, given)
+    if required:
+        config = config.replace(**with_required(given, required, required_by))
     if vec_env == "native":
         from sb3_mets.envs.native_vec_env import METSVecEnv
 
@@ -191,19 +191,3 @@ def make_vec_env(
         venv.seed(seed)
     venv.mets_config = config
     return venv
-
-
-def _config_for_algo(algo: str, config: METSConfig, given: dict[str, Any]) -> METSConfig:
-    """``config`` with the env values algorithm ``algo`` needs; ValueError for an unknown name, or for a value in
-    ``given`` (the caller's keywords, or the values of the caller's ``config``) that contradicts them."""
-    from sb3_mets.algos import ALGO_ENV_KWARGS
-
-    if algo not in ALGO_ENV_KWARGS:
-        raise ValueError(f"algo={algo!r} is unknown; allowed: {', '.join(sorted(ALGO_ENV_KWARGS))}.")
-    needs = {k: v for k, v in ALGO_ENV_KWARGS[algo].items() if v is not None}
-    for key, value in needs.items():
-        if key in given and given[key] != value:
-            raise ValueError(
-                f"algo={algo!r} runs with {key}={value!r}, but {key}={given[key]!r} was given; allowed: {value!r}."
-            )
-    return config.replace(**needs)

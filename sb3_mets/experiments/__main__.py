@@ -23,7 +23,7 @@ import sys
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from sb3_mets.common.cli import ArgumentParser, algo_help
+    from sb3_mets.cli import ArgumentParser, algo_help
     from sb3_mets.experiments.paper import DEFAULT_ALGOS, PLANNER_ORDER
     from sb3_mets.heuristics import PLANNERS
 
@@ -64,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.common.cli import TORCH_THREADS, CLIError, set_torch_threads
+    from sb3_mets.cli import TORCH_THREADS, RunError, set_torch_threads
     from sb3_mets.experiments.jobs import Interrupted
     from sb3_mets.experiments.paper import run_paper
 
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
             retries=args.retries,
             train=not args.no_train,
         )
-    except CLIError as err:
+    except RunError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     except Interrupted as err:

@@ -15,7 +15,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from sb3_mets.common.cli import TORCH_THREADS
+from sb3_mets.cli import TORCH_THREADS
 from sb3_mets.common.io import append_json, write_json
 
 __all__ = ["TrainJob", "EvalJob", "Interrupted", "run_local", "run_ray", "run_jobs"]
@@ -232,7 +232,9 @@ class EvalJob:
         """The evaluation's JSON (computed once; a later run reads the cached file)."""
         import json
 
-        from sb3_mets.common.runs import fly, load_policy, write_evaluation
+        from sb3_mets.runs.flights import fly
+        from sb3_mets.runs.policies import load_policy
+        from sb3_mets.runs.stats import write_evaluation
 
         path = self.prefix + ".json"
         digest = _sha256(self.model_path) if self.model_path else None

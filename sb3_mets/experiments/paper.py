@@ -19,8 +19,9 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from sb3_mets.common.cli import CLIError
+from sb3_mets.cli import CLIError
 from sb3_mets.common.io import append_json, read_json_list, write_json, write_text
+from sb3_mets.envs import METSConfig
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
 from sb3_mets.experiments.jobs import TrainJob, run_jobs
 from sb3_mets.experiments.paper_tables import Evaluations, paper_tables
@@ -236,11 +237,10 @@ def _reliable(ev: Evaluations, rows, planners, out, failures, report) -> tuple[l
 
 
 def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, report) -> list[str]:
-    from sb3_mets.common.runs import load_policy
+    from sb3_mets.runs.policies import load_policy
 
     folder = os.path.join(out, "figures")
-    n_uavs = 3
-    env_steps = budget // n_uavs
+    env_steps = budget // METSConfig().n_uavs  # the protocol trains on the default scenario
     runs = {a: [j.run_dir for j in ev.done[a]] for a in order}
     figs = []
     try:
@@ -277,7 +277,7 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
     """Decision time per UAV (cached in ``out/decision_times.json``): ETS-MAPPO actors for 3–10 UAVs on a 20 × 20
     map and 3 UAVs on 20–50 maps, one UAV's observation in, its action out (as the benchmark): the SB3 model's
     ``predict`` and, with onnxruntime installed, the exported actor's."""
-    from sb3_mets.common.measure import bench_latency
+    from sb3_mets.runs.measure import bench_latency
 
     path = os.path.join(out, "decision_times.json")
     if os.path.isfile(path):
@@ -302,7 +302,7 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
 
 
 def _write_report(out, tables, figures, failures, budget, seeds, params=None) -> None:
-    from sb3_mets.common.measure import machine_info
+    from sb3_mets.runs.measure import machine_info
 
     info = machine_info()
     lines = [

@@ -153,7 +153,7 @@ def _ablation(ev: Evaluations, ablation: list[str]) -> list[Table]:
     t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
     for a in ablation:
         cls = ALGOS[a]
-        t5.add([LABELS[a], "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.gcla else "×"], {})
+        t5.add([LABELS[a], "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.env_reads["gcla"] else "×"], {})
     t6 = Table(
         "table6",
         f"Table 6. Ablation results (seed-{ev.seeds[0]} models, {ev.episodes} episodes, mean ± std)",

@@ -12,9 +12,10 @@ The configuration (``zoo_configs/ippo*.yml``) and the env make them ours:
 - ``ippo_masked``: :class:`sb3_contrib.MaskablePPO` with ``"MlpPolicy"``, reading the VecEnv's action masks
   (``env_method("action_masks")``: the moves that end within ``d_safe`` of a known obstacle are never taken).
 
-What a saved model needs beyond SB3's own data (the algorithm's name, the env id and the scenario) is set on
-the model by :func:`sb3_mets.common.mets_model.record_origin`, which the training CLI calls; SB3's ``save``
-writes a model's attributes into its ``.zip``.
+These classes are SB3's, so they declare no ``algo_name`` or ``env_reads`` of their own: :data:`ENV_READS` says
+what they read, and what a saved model needs beyond SB3's own data (the algorithm's name, the env id and the
+scenario) is set on the model by :func:`sb3_mets.common.provenance.record_origin`, which the training CLI
+calls; SB3's ``save`` writes a model's attributes into its ``.zip``.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from stable_baselines3 import PPO
 
 from sb3_mets.common.speedups import lstm_over_sequences
 
-__all__ = ["IPPO_VARIANTS", "MlpLstmPolicy", "RecurrentPPO"]
+__all__ = ["ENV_READS", "IPPO_VARIANTS", "MlpLstmPolicy", "RecurrentPPO"]
 
 
 class MlpLstmPolicy(ContribMlpLstmPolicy):
@@ -43,6 +44,9 @@ class RecurrentPPO(sb3_contrib.RecurrentPPO):
 
     policy_aliases: ClassVar[dict[str, type]] = {**sb3_contrib.RecurrentPPO.policy_aliases, "MlpLstmPolicy": MlpLstmPolicy}
 
+
+#: the env values every independent learner reads: each UAV's own (flat) observation, GCLA off
+ENV_READS = {"obs_type": "flat", "gcla": False}
 
 #: the independent learners by name
 IPPO_VARIANTS = {"ippo": PPO, "ippo_lstm": RecurrentPPO, "ippo_masked": MaskablePPO}

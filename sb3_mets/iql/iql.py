@@ -9,7 +9,7 @@ the joint learners) but every UAV of a sample is an independent update.
 
 from __future__ import annotations
 
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import torch as th
 from torch.nn import functional as F
@@ -26,7 +26,9 @@ class IQL(JointOffPolicyAlgorithm):
     and ``double_q`` (the online network picks the next action, the target network values it)."""
 
     policy_aliases: ClassVar[dict[str, type]] = {"AgentQPolicy": AgentQPolicy, "MlpPolicy": AgentQPolicy}
-    uses_state: ClassVar[bool] = False
+    algo_name = "iql"
+    #: each UAV's own (flat) observation: independent learners read no global state
+    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "flat", "gcla": False}
 
     def __init__(self, policy="AgentQPolicy", env=None, *args, double_q: bool = True, **kwargs) -> None:
         self.double_q = double_q

@@ -45,7 +45,7 @@ class MADDPG(JointOffPolicyAlgorithm):
     """
 
     policy_aliases: ClassVar[dict[str, type]] = {"MADDPGPolicy": MADDPGPolicy, "MultiInputPolicy": MADDPGPolicy}
-    uses_state: ClassVar[bool] = True
+    algo_name = "maddpg"
     #: critics per policy (MATD3: 2)
     n_critics: ClassVar[int] = 1
 
@@ -126,6 +126,7 @@ class MADDPG(JointOffPolicyAlgorithm):
 class MATD3(MADDPG):
     """MATD3 (``matd3``): MADDPG with twin critics, target policy smoothing and delayed actor updates."""
 
+    algo_name = "matd3"
     n_critics: ClassVar[int] = 2
 
     def __init__(self, policy="MADDPGPolicy", env=None, *args, policy_delay: int = 2, target_noise: float = 0.2, **kwargs):

@@ -131,8 +131,10 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     policy_aliases: ClassVar[dict[str, type]] = {"MAPPOPolicy": MAPPOPolicy, "MultiInputPolicy": MAPPOPolicy}
     #: default critic features extractor of this variant
     default_critic: ClassVar[type] = StateMLPExtractor
-    #: the env's ``gcla`` this variant stands for (None: any)
-    gcla: ClassVar[bool | None] = False
+    algo_name = "mappo"
+    #: the Dict observation (the critic reads the global state) and the env's ``gcla`` this variant stands for
+    #: (a subclass without ``gcla`` here takes any)
+    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "dict", "gcla": False}
     #: default ``policy_kwargs["lsfv_conv_channels"]`` (0: the plain MLP actor of docs/environment.md, "Learners")
     default_lsfv_conv_channels: ClassVar[int] = 0
     #: the masked rows (``stee_mappo_masked``, ``ets_mappo_masked``) always mask the env's forbidden moves
@@ -231,8 +233,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
 
     def _check_env_variant(self, env: VecEnv) -> None:
         """The GCLA rows of Table 5 name the env's mechanism: refuse a mismatch rather than mislabel a run."""
-        gcla = getattr(self._mets_config(), "gcla", None)
-        if self.gcla is not None and gcla is not None and gcla != self.gcla:
+        gcla, mine = getattr(self._mets_config(), "gcla", None), self.env_reads.get("gcla")
+        if mine is not None and gcla is not None and gcla != mine:
             others = {
                 (False, False): "mappo",
                 (False, True): "stee_mappo",
@@ -241,8 +243,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             }
             stee = self.default_critic is STEEExtractor
             raise ValueError(
-                f"{type(self).__name__} runs with the env's gcla={self.gcla}, but the env has gcla={gcla}; make the env "
-                f"with gcla={self.gcla}, or use {others[(gcla, stee)]} for this env."
+                f"{type(self).__name__} runs with the env's gcla={mine}, but the env has gcla={gcla}; make the env "
+                f"with gcla={mine}, or use {others[(gcla, stee)]} for this env."
             )
 
     def _setup_model(self) -> None:
@@ -552,33 +554,38 @@ class STEEMAPPO(MAPPO):
     """``stee_mappo``: MAPPO with the STEE critic (§3.2.1), GCLA off."""
 
     default_critic = STEEExtractor
-    gcla = False
+    algo_name = "stee_mappo"
+    env_reads = {"obs_type": "dict", "gcla": False}
 
 
 class GCLAMAPPO(MAPPO):
     """``gcla_mappo``: MAPPO (MLP critic) on the env with the GCLA mechanism (§3.2.2)."""
 
     default_critic = StateMLPExtractor
-    gcla = True
+    algo_name = "gcla_mappo"
+    env_reads = {"obs_type": "dict", "gcla": True}
 
 
 class ETSMAPPO(MAPPO):
     """``ets_mappo``: the paper's method (§3.3) — the STEE critic and the GCLA mechanism."""
 
     default_critic = STEEExtractor
-    gcla = True
+    algo_name = "ets_mappo"
+    env_reads = {"obs_type": "dict", "gcla": True}
 
 
 class STEEMAPPOMasked(STEEMAPPO):
     """``stee_mappo_masked``: STEE-MAPPO whose actor never takes a move ending within ``d_safe`` of a known
     obstacle (``mask_known_obstacles``). Ours, beside the paper's rows: the env and its rules are the same."""
 
+    algo_name = "stee_mappo_masked"
     masked_row = True
 
 
 class ETSMAPPOMasked(ETSMAPPO):
     """``ets_mappo_masked``: ETS-MAPPO with the known-obstacle masks of :class:`STEEMAPPOMasked`."""
 
+    algo_name = "ets_mappo_masked"
     masked_row = True
 
 
@@ -587,4 +594,5 @@ class ETSMAPPOConv(ETSMAPPO):
     (:class:`~sb3_mets.common.lsfv_conv.LSFVConvActorNet`, 8 channels). Ours, beside the paper's rows: the
     observation is the same, only the actor's network differs."""
 
+    algo_name = "ets_mappo_conv"
     default_lsfv_conv_channels = 8

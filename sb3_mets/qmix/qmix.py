@@ -32,7 +32,7 @@ class QMIX(JointOffPolicyAlgorithm):
     """
 
     policy_aliases: ClassVar[dict[str, type]] = {"QMIXPolicy": QMIXPolicy, "MultiInputPolicy": QMIXPolicy}
-    uses_state: ClassVar[bool] = True
+    algo_name = "qmix"
 
     def __init__(
         self,

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import argparse
-import os
 from typing import Any, NoReturn
 
 import yaml
+
+from sb3_mets.runs.errors import RunError
+from sb3_mets.runs.resume import shorter_path
 
 __all__ = [
     "ArgumentParser",
@@ -17,6 +19,7 @@ __all__ = [
     "parse_env_kwargs",
     "parse_policy_kwargs",
     "CLIError",
+    "RunError",
     "add_policy_arguments",
     "algo_help",
     "env_help",
@@ -24,8 +27,9 @@ __all__ = [
 ]
 
 
-class CLIError(Exception):
-    """An expected user error: the CLI prints its message (no traceback) and exits non-zero."""
+class CLIError(RunError):
+    """An expected user error in a command line: the CLI prints its message (no traceback) and exits non-zero,
+    as it does for the runs library's :class:`~sb3_mets.runs.errors.RunError`."""
 
 
 #: torch threads of a training, an experiment's worker and a benchmark unless asked otherwise. These networks are
@@ -42,15 +46,6 @@ def set_torch_threads(threads: int) -> int:
     if threads > 0:
         torch.set_num_threads(threads)
     return torch.get_num_threads()
-
-
-def shorter_path(path: str) -> str:
-    """``path`` relative to the current folder where that is shorter (``.venv/bin/python``), else as given."""
-    try:
-        relative = os.path.relpath(path)
-    except ValueError:  # another drive (Windows)
-        return path
-    return relative if len(relative) < len(path) else path
 
 
 class ArgumentParser(argparse.ArgumentParser):
@@ -163,9 +158,9 @@ def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int | None, 
 def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namespace):
     """(policy, env kwargs, model path or None) for parsed :func:`add_policy_arguments` flags; raises CLIError."""
     from sb3_mets.algos import ALGOS, PLANNERS
-    from sb3_mets.common.run_files import find_model
-    from sb3_mets.common.runs import load_policy
     from sb3_mets.envs.registration import env_id_problem
+    from sb3_mets.runs.files import find_model
+    from sb3_mets.runs.policies import load_policy
 
     if args.algo not in ALGOS and args.algo not in PLANNERS:
         raise CLIError(f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")

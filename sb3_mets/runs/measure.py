@@ -21,7 +21,7 @@ def machine_info() -> dict[str, Any]:
     import supersuit
     import torch
 
-    import sb3_mets
+    from sb3_mets.version import __version__
 
     return {
         "cpu_count": os.cpu_count(),
@@ -33,7 +33,7 @@ def machine_info() -> dict[str, Any]:
         "gymnasium": gymnasium.__version__,
         "pettingzoo": pettingzoo.__version__,
         "supersuit": getattr(supersuit, "__version__", "?"),
-        "sb3_mets": sb3_mets.__version__,
+        "sb3_mets": __version__,
     }
 
 
@@ -54,8 +54,8 @@ def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = 
     obs = venv.reset()
     one = {"obs": obs["obs"][0], "state": obs["state"][0]}  # one UAV's observation
     if onnx:
-        from sb3_mets.common.onnx_export import export_actor
         from sb3_mets.deploy import OnnxActor
+        from sb3_mets.runs.onnx_export import export_actor
 
         onnx_path, _ = export_actor(model, os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.onnx"), "ets_mappo", model.env_config)
         model, one = OnnxActor(onnx_path), one["obs"]

@@ -111,7 +111,8 @@ class METSEvalCallback(EvalCallback):
     def _on_step(self) -> bool:
         if not self._evaluation_due():
             return True
-        from sb3_mets.common.runs import evaluate_team, summarize
+        from sb3_mets.runs.flights import evaluate_team
+        from sb3_mets.runs.stats import summarize
 
         if self.model.get_vec_normalize_env() is not None:
             sync_envs_normalization(self.training_env, self.eval_env)
