@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-from rl_zoo3.utils import get_latest_run_id
 
 from sb3_mets.runs.errors import RunError
 
@@ -44,6 +43,8 @@ def find_model(
     :param checkpoint: the checkpoint ``--save-freq`` wrote after this many agent-steps (``rl_model_<N>_steps.zip``)
     :param last_checkpoint: the checkpoint with the most agent-steps
     """
+    from rl_zoo3.utils import get_latest_run_id  # rl_zoo3 imports SB3 and torch: loaded when a run is looked up
+
     log_path = os.path.join(folder, algo)
     if exp_id == 0:
         exp_id = get_latest_run_id(log_path, env_id) if os.path.isdir(log_path) else 0
