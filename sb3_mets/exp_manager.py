@@ -221,12 +221,7 @@ class METSExperimentManager(ExperimentManager):
                 f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {params_env_kwargs!r}."
             )
         needs = env_needs(self.algo)
-        try:
-            merged = with_required(
-                {**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}, needs, f"--algo {self.algo}"
-            )
-        except ValueError as err:
-            raise CLIError(str(err)) from err
+        merged = with_required({**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}, needs, f"--algo {self.algo}")
         eval_kwargs = {**merged, **(self._cli_eval_env_kwargs or {}), **needs}
         for kw in (merged, eval_kwargs):
             config = METSConfig.from_kwargs(**kw)  # ValueError names a bad key or value, before any folder exists

@@ -125,16 +125,20 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def cli_layer(mods: dict[str, pathlib.Path]) -> tuple[dict[str, int], dict[str, int]]:
     """(lines of the CLI layer's modules, lines of those that import rl_zoo3), by module."""
-    zoo = {}
-    for mod, path in mods.items():
-        tree = ast.parse(path.read_text())
-        for node in ast.walk(tree):
-            name = node.module if isinstance(node, ast.ImportFrom) else None
-            names = [a.name for a in node.names] if isinstance(node, ast.Import) else [name or ""]
+
+    def lines(mod: str) -> int:
+        return len(mods[mod].read_text().splitlines())
+
+    def imports_zoo(path: pathlib.Path) -> bool:
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            names += [node.module or ""] if isinstance(node, ast.ImportFrom) else []
             if any(n == "rl_zoo3" or n.startswith("rl_zoo3.") for n in names):
-                zoo[mod] = len(path.read_text().splitlines())
-                break
-    cli = {f"sb3_mets.{m}": len(mods[f"sb3_mets.{m}"].read_text().splitlines()) for m in (*ENTRY_MODULES, *CLI_HELPERS)}
+                return True
+        return False
+
+    zoo = {mod: lines(mod) for mod, path in mods.items() if imports_zoo(path)}
+    cli = {f"sb3_mets.{m}": lines(f"sb3_mets.{m}") for m in (*ENTRY_MODULES, *CLI_HELPERS)}
     return {**cli, **zoo}, zoo
 
 

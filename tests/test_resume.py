@@ -94,6 +94,25 @@ def test_any_run_resumes_with_the_command_it_prints(case, tmp_path, monkeypatch,
         assert "already has 1200 of 600 timesteps: nothing to do" in capsys.readouterr().out
 
 
+def test_an_evaluation_cut_short_by_the_interruption_is_made_when_the_run_resumes(tmp_path, monkeypatch):
+    """A stop during an evaluation saves the model with that block's timesteps but no evaluation of it: the
+    resumed run evaluates that block first, so that every block of ``--eval-freq`` is evaluated once."""
+    import numpy as np
+
+    monkeypatch.chdir(tmp_path)
+    run = os.path.join("logs", "mappo", "METS-v1_1")
+    flags = ["--algo", "mappo", "-f", "logs", "--seed", "2", "--eval-freq", "600", "--eval-episodes", "1", *TINY]
+    assert main([*flags, "-n", "1200"]) == 0
+    path = os.path.join(run, "evaluations.npz")
+    with np.load(path) as data:
+        assert data["timesteps"].tolist() == [600, 1200]
+        kept = {k: data[k][:1] for k in data.files}  # as if the stop had come during the evaluation at 1200
+    np.savez(path, **kept)
+    assert main(["--resume", run, "-n", "1800"]) == 0
+    with np.load(path) as data:
+        assert data["timesteps"].tolist() == [600, 1200, 1800]
+
+
 @pytest.mark.slow
 def test_the_readme_main_job_resumes_with_the_command_it_prints(tmp_path):
     """``bash scripts/bootstrap.sh train`` (the README's main job, without -n), stopped with Ctrl-C; the command it

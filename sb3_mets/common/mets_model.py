@@ -77,7 +77,7 @@ class METSModelMixin:
         """SB3's ``load``; a model trained on a retired env version is refused (:class:`EnvVersionError` naming the
         version), so is one made by another sb3_mets algorithm (:class:`WrongModelError` naming both), and for an
         env of another METS scenario the error names the differing config keys."""
-        check_model(path, cls.algo_name, fix="sb3_mets.algos.ALGOS[{made!r}].load, not " + f"{cls.__name__}.load")
+        check_model(path, cls.algo_name, fix=f"sb3_mets.algos.ALGOS[{{made!r}}].load, not {cls.__name__}.load")
         try:
             return super().load(  # type: ignore[misc]
                 path,

@@ -92,25 +92,39 @@ class METSEvalCallback(EvalCallback):
     def _on_training_start(self) -> None:
         super()._on_training_start()
         self._start_timesteps = self.model.num_timesteps  # above 0 when the run is resumed
+        if self._block_missed():
+            self.num_timesteps = self.model.num_timesteps
+            self._evaluate()
+
+    def _block_agent_steps(self) -> int:
+        """Agent-steps between evaluations: ``eval_freq`` VecEnv steps of one agent-step per slot."""
+        return self.eval_freq * self.training_env.num_envs
 
     def _evaluation_due(self) -> bool:
         """Whether this VecEnv step ends a block of ``eval_freq`` of them, counted over the whole run.
 
         SB3's test is ``n_calls % eval_freq == 0``, but ``n_calls`` starts again at 0 when a run is resumed,
-        which would move every later evaluation off the first command's schedule. The run's VecEnv steps are its
-        timestep count over the agent-steps each VecEnv step adds; a timestep already evaluated (an on-policy
-        learner resumes from its last whole rollout) is not evaluated again.
+        which would move every later evaluation off the first command's schedule; the run's timestep count does
+        not. A timestep already evaluated (an on-policy learner resumes from its last whole rollout) is not
+        evaluated again.
         """
-        if self.eval_freq <= 0:
-            return False
-        per_call = max((self.num_timesteps - self._start_timesteps) // self.n_calls, 1)  # agent-steps per VecEnv step
-        if (self.num_timesteps // per_call) % self.eval_freq != 0:
+        if self.eval_freq <= 0 or self.num_timesteps % self._block_agent_steps() != 0:
             return False
         return not self.evaluations_timesteps or self.num_timesteps > self.evaluations_timesteps[-1]
 
+    def _block_missed(self) -> bool:
+        """Whether a resumed run ended a block without its evaluation (the interruption came during it): that
+        block is evaluated before the training goes on, so that every block is evaluated once."""
+        if self.eval_freq <= 0 or self._start_timesteps < self._block_agent_steps():
+            return False
+        last = self._start_timesteps // self._block_agent_steps() * self._block_agent_steps()
+        return not self.evaluations_timesteps or self.evaluations_timesteps[-1] < last
+
     def _on_step(self) -> bool:
-        if not self._evaluation_due():
-            return True
+        return self._evaluate() if self._evaluation_due() else True
+
+    def _evaluate(self) -> bool:
+        """One evaluation of ``n_eval_episodes`` team episodes: recorded, saved, logged; the best model kept."""
         from sb3_mets.runs.flights import evaluate_team
         from sb3_mets.runs.stats import summarize
 

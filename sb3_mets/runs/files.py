@@ -108,9 +108,7 @@ def read_zoo_entry(path: str, env_id: str = "METS-v1", algo: str = "the algorith
         raise RunError(f"No hyperparameter file {path} for --algo {algo}; give one with -conf FILE.")
     try:
         with open(path) as f:
-            content = yaml.safe_load(f)
-    except yaml.constructor.ConstructorError:
-        content = read_run_yaml(path)  # rl_zoo3's saved config.yml holds OrderedDicts
+            content = yaml.load(f, Loader=_ConfigLoader)  # safe, and reads the OrderedDicts of a run's config.yml
     except yaml.YAMLError as err:
         raise RunError(f"{path} is not valid YAML: {err}") from err
     if isinstance(content, dict) and env_id not in content and "default" not in content and "n_timesteps" in content:
