@@ -190,7 +190,10 @@ def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     run = out / "runs" / "seed_1" / "mappo" / "METS-v1_1"
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 300
-    while not (run / "progress.csv").is_file() and time.time() < deadline and proc.poll() is None:
+    progress = run / "progress.csv"  # its first row: the training has taken steps (on a busy machine, seconds after)
+    while not (progress.is_file() and len(progress.read_text().splitlines()) > 1):
+        if time.time() > deadline or proc.poll() is not None:
+            break
         time.sleep(0.2)
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=300)
