@@ -12,134 +12,43 @@ What differs from the RL Zoo, and why:
 - evaluation counts team episodes and logs the METS metrics; the logger writes stdout, CSV
   (``progress.csv``) and, with ``-tb``, TensorBoard;
 - a run folder can be resumed (``resume_run``): its model, timestep count, schedules and logs go on;
-- Optuna trials sample our search spaces (``sb3_mets.hpo``) and maximize a METS metric (``optimize_metric``).
+- Optuna trials sample our search spaces and maximize a METS metric (``optimize_metric``; ``sb3_mets.hpo``).
 
-rl_zoo3 looks the algorithm classes up in its module-level ``rl_zoo3.utils.ALGOS`` dict (``setup_experiment``
-builds ``ALGOS[algo](...)``, ``_load_pretrained_agent`` calls ``ALGOS[algo].load``) and takes no argument for
-them: the sb3_mets learners are added to it here, once, when this module is imported. Nothing else of
-rl_zoo3's is patched.
+rl_zoo3 looks the algorithm classes, samplers and converters up in its module-level tables (``ALGOS``,
+``HYPERPARAMS_SAMPLER``, ``HYPERPARAMS_CONVERTER``) and takes no argument for them: ours are added to them
+here, once, when this module is imported. Every other step is rl_zoo3's, through ``super()``.
 """
 
 from __future__ import annotations
 
 import os
-import time
 import warnings
 from typing import Any
 
 from rl_zoo3.exp_manager import ExperimentManager
+from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
 from rl_zoo3.utils import ALGOS as ZOO_ALGOS
-from stable_baselines3.common.callbacks import CheckpointCallback, ProgressBarCallback
-from stable_baselines3.common.logger import make_output_format
-from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.type_aliases import TrainFrequencyUnit
-from stable_baselines3.common.utils import ConstantSchedule, configure_logger
+from stable_baselines3.common.utils import ConstantSchedule
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mets.algos import ALGOS, env_needs
 from sb3_mets.cli import CLIError, parse_policy_kwargs
 from sb3_mets.envs import METSConfig, make_vec_env
 from sb3_mets.envs.config import with_required
+from sb3_mets.hpo import CONVERTERS, SAMPLERS, open_study, run_trial, write_study_report
 from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
 from sb3_mets.runs.files import default_config_path, read_zoo_entry
-from sb3_mets.runs.progress_log import ContinuedCSVOutputFormat
+from sb3_mets.runs.training import budget_overshoot, check_hyperparameter_keys, run_logger
 
 __all__ = ["METSExperimentManager", "EVAL_SEED_OFFSET"]
 
-# the one addition to rl_zoo3's tables (see the module docstring); none of our names is one of rl_zoo3's
+# the additions to rl_zoo3's tables (see the module docstring); none of our names is one of rl_zoo3's
 ZOO_ALGOS.update(ALGOS)
+HYPERPARAMS_SAMPLER.update(SAMPLERS)
+HYPERPARAMS_CONVERTER.update(CONVERTERS)
 
 #: evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``: other layouts than training's first ones
 EVAL_SEED_OFFSET = 100_000
-
-
-def write_study_report(study, prefix: str, metric: str) -> list[str]:
-    """``prefix``.csv (one row per trial: number, state, value, params, times) and, when trials have finished,
-    ``prefix``_history.png and ``prefix``_importances.png (Optuna's matplotlib plots)."""
-    import warnings
-
-    from sb3_mets.common.io import atomic_open, write_csv
-
-    names = sorted({k for t in study.trials for k in t.params})
-    rows = [
-        {
-            "number": t.number,
-            "state": t.state.name,
-            metric: t.value,
-            **{f"params_{k}": t.params.get(k) for k in names},
-            "datetime_start": t.datetime_start,
-            "datetime_complete": t.datetime_complete,
-        }
-        for t in study.trials
-    ]
-    fields = ["number", "state", metric, *[f"params_{k}" for k in names], "datetime_start", "datetime_complete"]
-    paths = [f"{prefix}.csv"]
-    write_csv(paths[0], rows, fields)
-    complete = [t for t in study.trials if t.state.name == "COMPLETE"]
-    with warnings.catch_warnings():  # Optuna marks its matplotlib plots experimental
-        warnings.simplefilter("ignore")
-        from optuna.visualization import matplotlib as optuna_plots
-
-        plots = [("history", optuna_plots.plot_optimization_history)]
-        if len(complete) >= 2 and names:
-            plots.append(("importances", optuna_plots.plot_param_importances))
-        for name, plot in plots if complete else []:
-            try:
-                ax = plot(study)
-            except (ValueError, RuntimeError, ImportError) as err:  # e.g. importances of constant values
-                print(f"no {name} plot: {err}")
-                continue
-            fig = ax.figure if hasattr(ax, "figure") else ax[0].figure
-            with atomic_open(f"{prefix}_{name}.png", "wb") as f:
-                fig.savefig(f, format="png", bbox_inches="tight")
-            paths.append(f"{prefix}_{name}.png")
-    print("Wrote " + ", ".join(paths))
-    return paths
-
-
-def accepted_parameters(cls: type) -> set[str]:
-    """Keyword parameters of an algorithm class's constructor, following ``**kwargs`` up its bases."""
-    import inspect
-
-    names: set[str] = set()
-    for klass in cls.__mro__:
-        init = klass.__dict__.get("__init__")
-        if init is None:
-            continue
-        params = inspect.signature(init).parameters.values()
-        names |= {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
-        if not any(p.kind is p.VAR_KEYWORD for p in params):
-            break
-    return names - {"self", "env", "_init_setup_model"}
-
-
-def budget_overshoot(model, steps: int, n_uavs: int, already: int = 0) -> str | None:
-    """The line that says how far ``model.learn(steps)`` goes past ``steps`` agent-steps, or None if it stops there.
-
-    SB3 checks the budget between whole collections: a rollout of ``n_steps`` VecEnv steps for an on-policy
-    learner, ``train_freq`` VecEnv steps for an off-policy one; each VecEnv step is ``n_envs`` agent-steps.
-    ``already``: the agent-steps a resumed run already has (``steps`` is then what is left of ``-n``).
-    """
-    if steps <= 0:
-        return None
-    if isinstance(model, OnPolicyAlgorithm):
-        unit, what = model.n_steps * model.n_envs, f"a rollout is n_steps {model.n_steps} x {model.n_envs} slots"
-    else:
-        train_freq = getattr(model, "train_freq", None)
-        if train_freq is None or train_freq.unit != TrainFrequencyUnit.STEP:
-            return None  # collections of whole episodes: their length decides
-        unit = train_freq.frequency * model.n_envs
-        what = f"a collection is train_freq {train_freq.frequency} x {model.n_envs} slots"
-    done = -(-steps // unit) * unit
-    if done == steps:
-        return None
-    extra = done - steps
-    budget = f"-n {steps}" if not already else f"what is left of -n {already + steps} after {already} (resumed)"
-    return (
-        f"Budget: {budget} agent-steps ({steps / n_uavs:g} env steps) is not a whole number of collections "
-        f"({what} = {unit} agent-steps): training runs {done} agent-steps ({done / n_uavs:g} env steps), "
-        f"{extra} agent-steps ({extra / n_uavs:g} env steps) past -n."
-    )
 
 
 class METSExperimentManager(ExperimentManager):
@@ -169,8 +78,7 @@ class METSExperimentManager(ExperimentManager):
         self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
         #: UAVs per env copy, read from the scenario by read_hyperparameters
         self.n_uavs: int | None = None
-        #: set when Ctrl-C or SIGTERM stopped the training (the model is saved all the same)
-        self.interrupted = False
+        self._trials_before = 0  # trials of the study before this worker's (hyperparameters_optimization)
         if self.resume_run is not None:
             self.save_path = self.resume_run.rstrip("/")
             self.params_path = os.path.join(self.save_path, self.env_name)
@@ -194,7 +102,7 @@ class METSExperimentManager(ExperimentManager):
         if self.storage and self.study_name and self.trial_id is not None:
             hyperparams.update(self.load_trial(self.storage, self.study_name, self.trial_id))
         hyperparams.update(self.custom_hyperparams or {})
-        self._check_hyperparameter_keys(hyperparams)
+        check_hyperparameter_keys(ALGOS[self.algo], self.algo, hyperparams, self.config)
         params_env_kwargs = (self.custom_hyperparams or {}).get("env_kwargs") or {}
         merged, eval_kwargs = self._merged_env_kwargs(entry.get("env_kwargs") or {}, params_env_kwargs)
         hyperparams["env_kwargs"] = merged
@@ -228,36 +136,6 @@ class METSExperimentManager(ExperimentManager):
         self.n_uavs = config.n_uavs
         return merged, eval_kwargs
 
-    #: keys of a Zoo config entry that are the Zoo's (or ours), not the algorithm's
-    _ZOO_KEYS = frozenset(
-        {
-            "n_timesteps",
-            "n_envs",
-            "policy",
-            "env_wrapper",
-            "vec_env_wrapper",
-            "callback",
-            "frame_stack",
-            "normalize",
-            "normalize_kwargs",
-            "env_kwargs",
-            "eval_env_kwargs",
-            "policy_kwargs",
-        }
-    )
-
-    def _check_hyperparameter_keys(self, hyperparams: dict[str, Any]) -> None:
-        """Name a config or -params key the algorithm does not take (its constructor would fail with a traceback)."""
-        allowed = accepted_parameters(ALGOS[self.algo])
-        unknown = sorted(k for k in hyperparams if k not in allowed and k not in self._ZOO_KEYS)
-        if unknown:
-            names = ", ".join(repr(k) for k in unknown)
-            listed = ", ".join(sorted(allowed | self._ZOO_KEYS - {"env", "policy_kwargs"}))
-            raise CLIError(
-                f"{names}: not {'a hyperparameter' if len(unknown) == 1 else 'hyperparameters'} of {self.algo} "
-                f"(from {self.config} or -params); allowed: {listed}, policy_kwargs."
-            )
-
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
         hyperparams = ExperimentManager._preprocess_schedules(hyperparams)
@@ -271,161 +149,86 @@ class METSExperimentManager(ExperimentManager):
         return hyperparams
 
     # ------------------------------------------------------------------ envs and callbacks
+    @property
+    def eval_seed(self) -> int:
+        """Evaluation envs are seeded ``seed + EVAL_SEED_OFFSET``: other layouts than training's first ones."""
+        return self.seed + EVAL_SEED_OFFSET
+
     def create_envs(self, n_envs: int, eval_env: bool = False, no_log: bool = False) -> VecEnv:
         log_dir = None if eval_env or no_log else self.save_path
         kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
-        seed = self.seed + (EVAL_SEED_OFFSET if eval_env else 0)
+        seed = self.eval_seed if eval_env else self.seed
         append = self.resume_run is not None and not eval_env
         return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, vec_env=self.vec_env_kind, monitor_append=append, **kwargs)
 
     def create_callbacks(self) -> None:
+        """rl_zoo3's progress bar and checkpoints, with ``--save-freq`` in agent-steps (rl_zoo3 divides it by the
+        env copies, each of N_u slots), then the METS metrics and, instead of rl_zoo3's EvalCallback, the
+        team-episode evaluation (``--eval-freq`` agent-steps; continued when the run is resumed)."""
         slots = self.n_envs * self.n_uavs  # agent-steps per VecEnv step
-        if self.show_progress:
-            self.callbacks.append(ProgressBarCallback())
-        self.callbacks.append(METSMetricsCallback(n_uavs=self.n_uavs))
         if self.save_freq > 0:
-            self.save_freq = max(self.save_freq // slots, 1)
-            self.callbacks.append(
-                CheckpointCallback(save_freq=self.save_freq, save_path=self.save_path, name_prefix="rl_model", verbose=1)
+            self.save_freq = max(self.save_freq // self.n_uavs, 1)
+        eval_freq, self.eval_freq = self.eval_freq, -1
+        super().create_callbacks()
+        self.eval_freq = eval_freq
+        self.callbacks.append(METSMetricsCallback(n_uavs=self.n_uavs))
+        if self.eval_freq <= 0 or self.optimize_hyperparameters:
+            return
+        if self.eval_freq > self.n_timesteps:  # else no evaluation at all, and no best_model.zip
+            warnings.warn(
+                f"--eval-freq {self.eval_freq} is above the budget -n {self.n_timesteps} (agent-steps): evaluating "
+                f"once, after {self.n_timesteps // slots * slots} agent-steps.",
+                stacklevel=2,
             )
-        if self.eval_freq > 0 and not self.optimize_hyperparameters:
-            if self.eval_freq > self.n_timesteps:  # else no evaluation at all, and no best_model.zip
-                warnings.warn(
-                    f"--eval-freq {self.eval_freq} is above the budget -n {self.n_timesteps} (agent-steps): evaluating "
-                    f"once, after {self.n_timesteps // slots * slots} agent-steps.",
-                    stacklevel=2,
-                )
-                self.eval_freq = self.n_timesteps
-            self.eval_freq = max(self.eval_freq // slots, 1)
-            if self.verbose > 0:
-                print("Creating test environment")
-            callback = METSEvalCallback(
-                self.create_envs(self.n_eval_envs, eval_env=True),
-                n_agents=self.n_uavs,
-                seed=self.seed + EVAL_SEED_OFFSET,
-                best_model_save_path=self.save_path,
-                n_eval_episodes=self.n_eval_episodes,
-                log_path=self.save_path,
-                eval_freq=self.eval_freq,
-                deterministic=True,
-                verbose=self.verbose,
-            )
-            if self.resume_run is not None:
-                callback.resume_from(os.path.join(self.save_path, "evaluations.npz"))
-            self.callbacks.append(callback)
+            self.eval_freq = self.n_timesteps
+        self.eval_freq = max(self.eval_freq // slots, 1)
+        if self.verbose > 0:
+            print("Creating test environment")
+        callback = METSEvalCallback(
+            self.create_envs(self.n_eval_envs, eval_env=True),
+            n_agents=self.n_uavs,
+            seed=self.eval_seed,
+            best_model_save_path=self.save_path,
+            n_eval_episodes=self.n_eval_episodes,
+            log_path=self.save_path,
+            eval_freq=self.eval_freq,
+            deterministic=True,
+            verbose=self.verbose,
+        )
+        if self.resume_run is not None:
+            callback.resume_from(os.path.join(self.save_path, "evaluations.npz"))
+        self.callbacks.append(callback)
 
     # ------------------------------------------------------------------ hyperparameter search
-    def load_trial(self, storage: str, study_name: str, trial_id: int | None = None, convert: bool = True) -> dict[str, Any]:
-        """rl_zoo3's, converting the trial's params with our converter (``sb3_mets.hpo.CONVERTERS``; rl_zoo3's
-        reads its own table, which does not know our algorithms)."""
-        from sb3_mets.hpo import CONVERTERS
-
-        params = super().load_trial(storage, study_name, trial_id, convert=False)
-        return CONVERTERS[self.algo](params) if convert else params
-
     def objective(self, trial) -> float:
-        """One Optuna trial: sampled hyperparameters (``sb3_mets.hpo``), trained for ``n_timesteps`` with
-        ``n_evaluations`` team-episode evaluations, each reported to the pruner; returns the last one's metric.
-        Trial k is seeded ``seed + k`` (reproducible, and different layouts for different trials)."""
-        import optuna
-
-        from sb3_mets.common.provenance import record_origin
-        from sb3_mets.hpo import SAMPLERS
-        from sb3_mets.runs.callbacks import METSTrialEvalCallback
-
-        kwargs = self._hyperparams.copy()
-        env = self.create_envs(self.n_envs, no_log=True)
-        sampled = SAMPLERS[self.algo](trial, env.action_space.n, self.n_envs, {})
-        if "policy_kwargs" in sampled:
-            sampled["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), **sampled["policy_kwargs"]}
-        kwargs.update(sampled)
-        model = ALGOS[self.algo](env=env, seed=self.seed + trial.number, verbose=0, device=self.device, **kwargs)
-        record_origin(model, self.algo)  # a trial's best model says what made it
-        eval_env = self.create_envs(self.n_eval_envs, eval_env=True)
-        slots = self.n_envs * self.n_uavs
-        path = (
-            None if self.optimization_log_path is None else os.path.join(self.optimization_log_path, f"trial_{trial.number}")
-        )
-        callback = METSTrialEvalCallback(
-            eval_env,
-            trial,
-            n_agents=self.n_uavs,
-            metric=self.optimize_metric,
-            seed=self.seed + EVAL_SEED_OFFSET,
-            n_eval_episodes=self.n_eval_episodes,
-            eval_freq=max(int(self.n_timesteps / self.n_evaluations) // slots, 1),
-            deterministic=True,
-            best_model_save_path=path,
-            log_path=path,
-            verbose=1 if self.verbose >= 2 else 0,
-        )
-        try:
-            model.learn(self.n_timesteps, callback=callback)
-        except (AssertionError, ValueError) as err:  # sampled values that do not fit together (or NaNs)
-            print(f"trial {trial.number} pruned: {err}")
-            raise optuna.TrialPruned() from err
-        finally:
-            env.close()
-            eval_env.close()
-        if callback.is_pruned:
-            raise optuna.TrialPruned()
-        return callback.last_metric
+        return run_trial(self, trial)
 
     def hyperparameters_optimization(self) -> None:
-        """The Zoo's search on shared storage (a journal file ``*.log``, ``sqlite:///...`` or ``postgresql://...``):
+        """rl_zoo3's search on shared storage (a journal file ``*.log``, ``sqlite:///...`` or ``postgresql://...``):
         workers started with the same ``--storage`` and ``--study-name`` share one study, and
-        ``--max-total-trials`` bounds it over all of them. Writes the trials (CSV) and the optimization history
-        and parameter importances (PNG, matplotlib) beside each other under ``-f LOG/ALGO/``."""
-        import optuna
-        from optuna.trial import TrialState
-
-        storage: Any = self.storage
-        if storage is not None and storage.endswith(".log"):
-            os.makedirs(os.path.dirname(os.path.abspath(storage)), exist_ok=True)
-            storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
-        for attempt in range(5):
-            try:
-                study = optuna.create_study(
-                    sampler=self._create_sampler(self.sampler),
-                    pruner=self._create_pruner(self.pruner),
-                    storage=storage,
-                    study_name=self.study_name,
-                    load_if_exists=True,
-                    direction="maximize",
-                )
-                break
-            except Exception as err:  # noqa: BLE001 - see below
-                # workers started together on a fresh database race to create Optuna's tables: the losers get a
-                # unique-key violation or a "relation ... already exists" (PostgreSQL's DuplicateTable), and find
-                # the tables there when they try again
-                racing = "IntegrityError" in type(err).__name__ or "already exists" in str(err)
-                if attempt == 4 or not racing:
-                    raise
-                time.sleep(0.5 * (attempt + 1))
-        if study.trials and self.seed is not None:
-            # a worker joining a study that has trials (a resumed search, a second worker): its sampler seeded
-            # --seed + their count, not --seed, which would draw again the first worker's startup trials
-            seed, self.seed = self.seed, self.seed + len(study.trials)
-            study.sampler, self.seed = self._create_sampler(self.sampler), seed
-        counted = (TrialState.COMPLETE, TrialState.PRUNED, TrialState.RUNNING)
+        ``--max-total-trials`` bounds it over all of them. The study is opened first (:func:`~sb3_mets.hpo.open_study`:
+        workers starting together race to create a database's tables), so that a worker joining a study with
+        trials seeds its sampler ``--seed`` + their count (``--seed`` would draw the first worker's startup trials
+        again). After rl_zoo3's report, the trials (CSV) and the optimization history and parameter importances
+        (PNG, matplotlib) are written to ``-f LOG/ALGO/report_STUDY*``."""
+        study = open_study(self.storage, self.study_name, None, None) if self.storage else None
+        self._trials_before = len(study.trials) if study is not None else 0
         try:
-            if self.max_total_trials is not None:
-                left = self.max_total_trials - len(study.get_trials(states=counted))
-                if left > 0:
-                    stop = optuna.study.MaxTrialsCallback(self.max_total_trials, states=counted)
-                    study.optimize(self.objective, n_jobs=self.n_jobs, callbacks=[stop], gc_after_trial=True)
-            else:
-                study.optimize(self.objective, n_jobs=self.n_jobs, n_trials=self.n_trials, gc_after_trial=True)
-        except KeyboardInterrupt:
-            pass
-        finished = study.get_trials(states=(TrialState.COMPLETE,))
-        print(f"Number of trials in the study: {len(study.trials)} ({len(finished)} complete)")
-        if finished:
-            best = study.best_trial
-            print(f"Best trial: {best.number}, {self.optimize_metric} = {best.value}")
-            for key, value in best.params.items():
-                print(f"    {key}: {value}")
-        write_study_report(study, os.path.join(self.log_folder, self.algo, f"report_{study.study_name}"), self.optimize_metric)
+            super().hyperparameters_optimization()
+        except ValueError as err:  # rl_zoo3 asks for the best trial of a study none of whose trials finished
+            if "No trials are completed yet" not in str(err):
+                raise
+            print("No trial of the study finished.")
+        if study is not None:
+            prefix = os.path.join(self.log_folder, self.algo, f"report_{study.study_name}")
+            write_study_report(study, prefix, self.optimize_metric)
+
+    def _create_sampler(self, sampler_method: str):
+        seed, self.seed = self.seed, self.seed + self._trials_before
+        try:
+            return super()._create_sampler(sampler_method)
+        finally:
+            self.seed = seed
 
     # ------------------------------------------------------------------ training
     def setup_experiment(self):
@@ -460,38 +263,36 @@ class METSExperimentManager(ExperimentManager):
         super()._save_config(saved_hyperparams)
 
     def learn(self, model) -> None:
-        """The Zoo's ``learn``, continuing a resumed run's timestep count (so its schedules and logs go on) and
-        noting an interruption (Ctrl-C, SIGTERM) instead of hiding it."""
+        """rl_zoo3's, with ``progress.csv`` beside stdout (and TensorBoard), a line when the budget is not a whole
+        number of collections, and a resumed run's timestep count continued (its schedules and logs go on)."""
         resume = self.resume_run is not None
-        # stdout (and TensorBoard with -tb) as SB3 sets them up, plus progress.csv in the run folder
-        logger = configure_logger(self.verbose, model.tensorboard_log, self.algo.upper(), reset_num_timesteps=not resume)
-        csv_path = os.path.join(self.save_path, "progress.csv")
-        logger.output_formats.append(
-            ContinuedCSVOutputFormat(csv_path) if resume else make_output_format("csv", self.save_path)
-        )
-        model.set_logger(logger)
-        kwargs: dict[str, Any] = {}
-        if self.log_interval > -1:
-            kwargs["log_interval"] = self.log_interval
-        elif self.log_interval < -1:
-            kwargs["log_interval"] = None
-        if self.callbacks:
-            kwargs["callback"] = self.callbacks
-        steps = self.n_timesteps - model.num_timesteps if resume else self.n_timesteps
-        overshoot = budget_overshoot(model, steps, self.n_uavs, already=model.num_timesteps if resume else 0)
+        model.set_logger(run_logger(model, self.save_path, self.algo, self.verbose, resume))
+        budget, done = self.n_timesteps, model.num_timesteps if resume else 0
+        overshoot = budget_overshoot(model, budget - done, self.n_uavs, already=done)
         if overshoot:
             print(overshoot)
+        if budget - done <= 0:
+            print(f"{self.save_path} already has {done} of {budget} timesteps: nothing to do.")
+            model.env.close()
+            return
+        if not resume:
+            return super().learn(model)
+        self.n_timesteps = budget - done  # what is left, counted on from the saved timesteps
         try:
-            if steps > 0:
-                model.learn(steps, reset_num_timesteps=not resume, **kwargs)
-            else:
-                print(f"{self.save_path} already has {model.num_timesteps} of {self.n_timesteps} timesteps: nothing to do.")
-        except KeyboardInterrupt:
-            self.interrupted = True
+            super().learn(_Continuing(model))
         finally:
-            if self.callbacks:
-                self.callbacks[0].on_training_end()
-            try:
-                model.env.close()
-            except EOFError:
-                pass
+            self.n_timesteps = budget
+
+
+class _Continuing:
+    """A model whose ``learn`` continues its timestep count: rl_zoo3's ``learn`` calls ``model.learn(n)``, which
+    starts it again (and with it the schedules and the logs' x axis)."""
+
+    def __init__(self, model) -> None:
+        self._model = model
+
+    def __getattr__(self, name: str):
+        return getattr(self._model, name)
+
+    def learn(self, *args, **kwargs):
+        return self._model.learn(*args, reset_num_timesteps=False, **kwargs)

@@ -17,9 +17,10 @@ keyword arguments; the converter alone turns a stored trial's params back into t
 
 from __future__ import annotations
 
+import os
 from typing import Any
 
-__all__ = ["SAMPLERS", "CONVERTERS", "OPTIMIZE_METRICS"]
+__all__ = ["SAMPLERS", "CONVERTERS", "OPTIMIZE_METRICS", "open_study", "run_trial", "write_study_report"]
 
 #: what a trial maximizes: the mean over the evaluation episodes of a METS metric
 OPTIMIZE_METRICS = ("episode_reward", "coverage_rate", "first_searches")
@@ -126,3 +127,122 @@ SAMPLERS = {
     "ippo_lstm": _sampler(_ppo_space, convert_plain),
     "ippo_masked": _sampler(_ppo_space, convert_plain),
 }
+
+
+def open_study(storage: str | None, study_name: str | None, sampler, pruner, attempts: int = 5):
+    """Optuna's ``create_study(load_if_exists=True, direction="maximize")`` on a journal file ``*.log``, a database
+    URL or memory (None), tried again when workers started together race to create a database's tables: the
+    losers get a unique-key violation or a "relation ... already exists" (PostgreSQL's DuplicateTable) and find
+    the tables there the next time."""
+    import time
+
+    import optuna
+
+    if storage is not None and storage.endswith(".log"):
+        os.makedirs(os.path.dirname(os.path.abspath(storage)), exist_ok=True)
+        storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
+    for attempt in range(attempts):
+        try:
+            kwargs = {"sampler": sampler, "pruner": pruner, "study_name": study_name, "direction": "maximize"}
+            return optuna.create_study(storage=storage, load_if_exists=True, **kwargs)
+        except Exception as err:  # noqa: BLE001 - only the race above is tried again
+            racing = "IntegrityError" in type(err).__name__ or "already exists" in str(err)
+            if attempt == attempts - 1 or not racing:
+                raise
+            time.sleep(0.5 * (attempt + 1))
+    raise AssertionError("unreachable")
+
+
+def run_trial(manager, trial) -> float:
+    """One Optuna trial of ``manager`` (a :class:`~sb3_mets.exp_manager.METSExperimentManager`): the config's
+    hyperparameters updated by the sampled ones, trained for ``n_timesteps`` with ``n_evaluations`` team-episode
+    evaluations, each reported to the pruner; returns the last evaluation's mean of ``optimize_metric``.
+
+    rl_zoo3's objective builds the same but evaluates with its TrialEvalCallback (mean reward over single-env
+    episodes) and leaves the trial's model unseeded; trial k here is seeded ``seed + k`` (reproducible, and
+    different layouts for different trials)."""
+    import optuna
+
+    from sb3_mets.algos import ALGOS
+    from sb3_mets.common.provenance import record_origin
+    from sb3_mets.runs.callbacks import METSTrialEvalCallback
+
+    kwargs = manager._hyperparams.copy()
+    env = manager.create_envs(manager.n_envs, no_log=True)
+    sampled = SAMPLERS[manager.algo](trial, env.action_space.n, manager.n_envs, {})
+    if "policy_kwargs" in sampled:
+        sampled["policy_kwargs"] = {**(kwargs.get("policy_kwargs") or {}), **sampled["policy_kwargs"]}
+    kwargs.update(sampled)
+    model = ALGOS[manager.algo](env=env, seed=manager.seed + trial.number, verbose=0, device=manager.device, **kwargs)
+    record_origin(model, manager.algo)  # a trial's best model says what made it
+    eval_env = manager.create_envs(manager.n_eval_envs, eval_env=True)
+    log_path = manager.optimization_log_path
+    path = None if log_path is None else os.path.join(log_path, f"trial_{trial.number}")
+    callback = METSTrialEvalCallback(
+        eval_env,
+        trial,
+        n_agents=manager.n_uavs,
+        metric=manager.optimize_metric,
+        seed=manager.eval_seed,
+        n_eval_episodes=manager.n_eval_episodes,
+        eval_freq=max(int(manager.n_timesteps / manager.n_evaluations) // model.n_envs, 1),  # VecEnv steps
+        deterministic=True,
+        best_model_save_path=path,
+        log_path=path,
+        verbose=1 if manager.verbose >= 2 else 0,
+    )
+    try:
+        model.learn(manager.n_timesteps, callback=callback)
+    except (AssertionError, ValueError) as err:  # sampled values that do not fit together (or NaNs)
+        print(f"trial {trial.number} pruned: {err}")
+        raise optuna.TrialPruned() from err
+    finally:
+        env.close()
+        eval_env.close()
+    if callback.is_pruned:
+        raise optuna.TrialPruned()
+    return callback.last_metric
+
+
+def write_study_report(study, prefix: str, metric: str) -> list[str]:
+    """``prefix``.csv (one row per trial: number, state, value, params, times) and, when trials have finished,
+    ``prefix``_history.png and ``prefix``_importances.png (Optuna's matplotlib plots)."""
+    import warnings
+
+    from sb3_mets.common.io import atomic_open, write_csv
+
+    names = sorted({k for t in study.trials for k in t.params})
+    rows = [
+        {
+            "number": t.number,
+            "state": t.state.name,
+            metric: t.value,
+            **{f"params_{k}": t.params.get(k) for k in names},
+            "datetime_start": t.datetime_start,
+            "datetime_complete": t.datetime_complete,
+        }
+        for t in study.trials
+    ]
+    fields = ["number", "state", metric, *[f"params_{k}" for k in names], "datetime_start", "datetime_complete"]
+    paths = [f"{prefix}.csv"]
+    write_csv(paths[0], rows, fields)
+    complete = [t for t in study.trials if t.state.name == "COMPLETE"]
+    with warnings.catch_warnings():  # Optuna marks its matplotlib plots experimental
+        warnings.simplefilter("ignore")
+        from optuna.visualization import matplotlib as optuna_plots
+
+        plots = [("history", optuna_plots.plot_optimization_history)]
+        if len(complete) >= 2 and names:
+            plots.append(("importances", optuna_plots.plot_param_importances))
+        for name, plot in plots if complete else []:
+            try:
+                ax = plot(study)
+            except (ValueError, RuntimeError, ImportError) as err:  # e.g. importances of constant values
+                print(f"no {name} plot: {err}")
+                continue
+            fig = ax.figure if hasattr(ax, "figure") else ax[0].figure
+            with atomic_open(f"{prefix}_{name}.png", "wb") as f:
+                fig.savefig(f, format="png", bbox_inches="tight")
+            paths.append(f"{prefix}_{name}.png")
+    print("Wrote " + ", ".join(paths))
+    return paths

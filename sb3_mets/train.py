@@ -32,7 +32,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import zipfile
 
@@ -250,10 +249,6 @@ def _discard_empty_run(manager, resume: str | None) -> None:
             os.rmdir(algo_folder)
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def _no_algorithm(parser: argparse.ArgumentParser) -> int:
     """``train`` without ``--algo``: its usage and the algorithms, not an hour of the default one."""
     from sb3_mets.algos import ALGOS
@@ -271,6 +266,7 @@ def main(argv: list[str] | None = None) -> int:
     import sb3_mets  # noqa: F401  (registers METS-v1)
     from sb3_mets.runs.errors import RunError
     from sb3_mets.runs.resume import resume_arguments, resume_command
+    from sb3_mets.runs.training import stops
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -292,43 +288,41 @@ def main(argv: list[str] | None = None) -> int:
     for name in _OWN_FLAGS:
         delattr(args, name)
     manager = None
-    old_sigterm = signal.signal(signal.SIGTERM, _raise_interrupt)  # SIGTERM stops the training as Ctrl-C does
-    try:
-        _check_writable(args.log_folder)
-        manager = _experiment_manager(args, optimize_metric, resume)
-        # rl_zoo3's train(): set up, then train and save, or search
-        results = manager.setup_experiment()
-        if results is None:
-            manager.hyperparameters_optimization()
-            return 0
-        model, _ = results
-        manager.learn(model)
-        manager.save_trained_model(model)
-        if manager.interrupted:
+    with stops() as stopped:  # Ctrl-C and SIGTERM stop the training; the model is saved all the same
+        try:
+            _check_writable(args.log_folder)
+            manager = _experiment_manager(args, optimize_metric, resume)
+            # rl_zoo3's train(): set up, then train and save, or search
+            results = manager.setup_experiment()
+            if results is None:
+                manager.hyperparameters_optimization()
+                return 0
+            model, _ = results
+            manager.learn(model)
+            manager.save_trained_model(model)
+            if stopped:
+                print(
+                    f"\nTraining interrupted; the model is saved in {manager.save_path}. Resume it with:\n"
+                    f"  {resume_command(manager.save_path)}",
+                    file=sys.stderr,
+                )
+                return 130
+            if final_eval:
+                _final_evaluation(manager, final_eval)
+        except KeyboardInterrupt:  # before training started (or while saving): nothing half-written is left
+            print("\ninterrupted before the training started or while saving; nothing to resume.", file=sys.stderr)
+            return 130
+        except OSError as err:
             print(
-                f"\nTraining interrupted; the model is saved in {manager.save_path}. Resume it with:\n"
-                f"  {resume_command(manager.save_path)}",
+                f"error: could not write {err.filename or 'a file'}: {err.strerror or err}. The files written before "
+                "are intact (every write goes to a temporary file first).",
                 file=sys.stderr,
             )
-            return 130
-        if final_eval:
-            _final_evaluation(manager, final_eval)
-    except KeyboardInterrupt:  # before training started (or while saving): nothing half-written is left
-        print("\ninterrupted before the training started or while saving; nothing to resume.", file=sys.stderr)
-        return 130
-    except OSError as err:
-        print(
-            f"error: could not write {err.filename or 'a file'}: {err.strerror or err}. The files written before "
-            "are intact (every write goes to a temporary file first).",
-            file=sys.stderr,
-        )
-        return 2
-    except (RunError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
-        _discard_empty_run(manager, resume)
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    finally:
-        signal.signal(signal.SIGTERM, old_sigterm)
+            return 2
+        except (RunError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
+            _discard_empty_run(manager, resume)
+            print(f"error: {err}", file=sys.stderr)
+            return 2
     return 0
 
 

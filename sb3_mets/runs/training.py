@@ -1,0 +1,127 @@
+"""What a training run checks and sets up around ``model.learn``: hyperparameter keys, the budget, the logger,
+and the signals that stop it."""
+
+from __future__ import annotations
+
+import contextlib
+import inspect
+import os
+import signal
+from collections.abc import Iterator
+from typing import Any
+
+from stable_baselines3.common.logger import Logger, make_output_format
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import TrainFrequencyUnit
+from stable_baselines3.common.utils import configure_logger
+
+from sb3_mets.runs.errors import RunError
+from sb3_mets.runs.progress_log import ContinuedCSVOutputFormat
+
+__all__ = ["ZOO_KEYS", "accepted_parameters", "check_hyperparameter_keys", "budget_overshoot", "run_logger", "stops"]
+
+#: keys of a Zoo config entry that are the Zoo's (or ours), not the algorithm's
+ZOO_KEYS = frozenset(
+    {
+        "n_timesteps",
+        "n_envs",
+        "policy",
+        "env_wrapper",
+        "vec_env_wrapper",
+        "callback",
+        "frame_stack",
+        "normalize",
+        "normalize_kwargs",
+        "env_kwargs",
+        "eval_env_kwargs",
+        "policy_kwargs",
+    }
+)
+
+
+def accepted_parameters(cls: type) -> set[str]:
+    """Keyword parameters of an algorithm class's constructor, following ``**kwargs`` up its bases."""
+    names: set[str] = set()
+    for klass in cls.__mro__:
+        init = klass.__dict__.get("__init__")
+        if init is None:
+            continue
+        params = inspect.signature(init).parameters.values()
+        names |= {p.name for p in params if p.kind in (p.POSITIONAL_OR_KEYWORD, p.KEYWORD_ONLY)}
+        if not any(p.kind is p.VAR_KEYWORD for p in params):
+            break
+    return names - {"self", "env", "_init_setup_model"}
+
+
+def check_hyperparameter_keys(cls: type, algo: str, hyperparams: dict[str, Any], source: str) -> None:
+    """A RunError naming each key of a config (or ``-params``) that the algorithm does not take, and what it takes
+    (its constructor would fail with a traceback)."""
+    allowed = accepted_parameters(cls)
+    unknown = sorted(k for k in hyperparams if k not in allowed and k not in ZOO_KEYS)
+    if unknown:
+        names = ", ".join(repr(k) for k in unknown)
+        listed = ", ".join(sorted(allowed | ZOO_KEYS - {"env", "policy_kwargs"}))
+        raise RunError(
+            f"{names}: not {'a hyperparameter' if len(unknown) == 1 else 'hyperparameters'} of {algo} "
+            f"(from {source} or -params); allowed: {listed}, policy_kwargs."
+        )
+
+
+def budget_overshoot(model, steps: int, n_uavs: int, already: int = 0) -> str | None:
+    """The line that says how far ``model.learn(steps)`` goes past ``steps`` agent-steps, or None if it stops there.
+
+    SB3 checks the budget between whole collections: a rollout of ``n_steps`` VecEnv steps for an on-policy
+    learner, ``train_freq`` VecEnv steps for an off-policy one; each VecEnv step is ``n_envs`` agent-steps.
+    ``already``: the agent-steps a resumed run already has (``steps`` is then what is left of ``-n``).
+    """
+    if steps <= 0:
+        return None
+    if isinstance(model, OnPolicyAlgorithm):
+        unit, what = model.n_steps * model.n_envs, f"a rollout is n_steps {model.n_steps} x {model.n_envs} slots"
+    else:
+        train_freq = getattr(model, "train_freq", None)
+        if train_freq is None or train_freq.unit != TrainFrequencyUnit.STEP:
+            return None  # collections of whole episodes: their length decides
+        unit = train_freq.frequency * model.n_envs
+        what = f"a collection is train_freq {train_freq.frequency} x {model.n_envs} slots"
+    done = -(-steps // unit) * unit
+    if done == steps:
+        return None
+    extra = done - steps
+    budget = f"-n {steps}" if not already else f"what is left of -n {already + steps} after {already} (resumed)"
+    return (
+        f"Budget: {budget} agent-steps ({steps / n_uavs:g} env steps) is not a whole number of collections "
+        f"({what} = {unit} agent-steps): training runs {done} agent-steps ({done / n_uavs:g} env steps), "
+        f"{extra} agent-steps ({extra / n_uavs:g} env steps) past -n."
+    )
+
+
+def run_logger(model, run_folder: str, name: str, verbose: int, resume: bool) -> Logger:
+    """SB3's logger as ``learn`` would set it up (stdout, and TensorBoard where the model has a folder), plus
+    ``progress.csv`` in the run folder: continued, not replaced, when the run is resumed."""
+    logger = configure_logger(verbose, model.tensorboard_log, name.upper(), reset_num_timesteps=not resume)
+    path = os.path.join(run_folder, "progress.csv")
+    logger.output_formats.append(ContinuedCSVOutputFormat(path) if resume else make_output_format("csv", run_folder))
+    return logger
+
+
+@contextlib.contextmanager
+def stops() -> Iterator[list[int]]:
+    """Ctrl-C (SIGINT, unless the process ignores it) and SIGTERM, while inside, each raise KeyboardInterrupt (so
+    that the training stops and the model is saved, as rl_zoo3 does on Ctrl-C) and are noted in the yielded list:
+    a caller tells a stopped training from a finished one after rl_zoo3's ``learn``, which swallows the
+    KeyboardInterrupt."""
+    seen: list[int] = []
+
+    def note(signum, frame):
+        seen.append(signum)
+        raise KeyboardInterrupt
+
+    ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # e.g. a shell's background job: stays ignored
+    caught = (signal.SIGTERM,) if ignored else (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, note) for sig in caught}
+    try:
+        yield seen
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
