@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any, NoReturn
-
-import yaml
+from typing import NoReturn
 
 from sb3_mets.runs.errors import RunError
 from sb3_mets.runs.resume import shorter_path
+from sb3_mets.runs.threads import TORCH_THREADS, set_torch_threads
+from sb3_mets.runs.values import parse_env_kwargs, parse_policy_kwargs
 
 __all__ = [
     "ArgumentParser",
@@ -32,79 +32,11 @@ class CLIError(RunError):
     as it does for the runs library's :class:`~sb3_mets.runs.errors.RunError`."""
 
 
-#: torch threads of a training, an experiment's worker and a benchmark unless asked otherwise. These networks are
-#: small: on 2 cores a second thread gains about a tenth when the machine is quiet, and torch's waiting threads spin
-#: when another process is busy, which costs most of the speed (docs/PERFORMANCE.md, "A busy machine")
-TORCH_THREADS = 1
-
-
-def set_torch_threads(threads: int) -> int:
-    """``torch.set_num_threads(threads)`` for ``threads`` >= 1; torch's own default (one per core) for 0 or less.
-    Returns the threads torch uses."""
-    import torch
-
-    if threads > 0:
-        torch.set_num_threads(threads)
-    return torch.get_num_threads()
-
-
 class ArgumentParser(argparse.ArgumentParser):
     """argparse's parser whose errors are one line and a pointer to ``--help`` (not the whole usage block)."""
 
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message}\n(see: {self.prog} --help)\n")
-
-
-def _parse_value(text: str) -> Any:
-    """A Python literal (``(20, 20)``, ``True``, ``5e-4``, as the RL Zoo reads values, but without its
-    ``eval``), else YAML (``lin_5e-4``, ``dict(net_arch=[64])`` and other words stay strings)."""
-    import ast
-
-    try:
-        return ast.literal_eval(text)
-    except (ValueError, SyntaxError):
-        pass
-    try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError as err:
-        raise CLIError(f"cannot read the value {text!r}: {err}") from err
-    if isinstance(value, (dict, list)) and not text.lstrip().startswith(("{", "[")):
-        # a ": " inside the text (``dict(extractor={'pool': 1})``) is no YAML mapping: the string, for the key's reader
-        return text
-    return value
-
-
-def parse_env_kwargs(items: list[str] | None) -> dict[str, Any]:
-    """RL-Zoo style ``key:value`` pairs (values: Python literals, else YAML): ``gcla:True grid_size:[30,30]``."""
-    out: dict[str, Any] = {}
-    for item in items or []:
-        if ":" not in item:
-            raise CLIError(f"--env-kwargs item {item!r} is invalid; allowed: key:value, e.g. max_steps:100.")
-        key, value = item.split(":", 1)
-        out[key.strip()] = _parse_value(value)
-    return out
-
-
-def parse_policy_kwargs(text: str, name: str = "policy_kwargs") -> dict[str, Any]:
-    """A Zoo config's ``policy_kwargs`` string (``"dict(net_arch=[64, 64])"`` or ``"{'net_arch': [64, 64]}"``) read
-    without ``eval``: keyword values must be Python literals (numbers, strings, lists, tuples, dicts). ``name``:
-    the key the string was given for (``env_kwargs`` in ``-params``), for the error message."""
-    import ast
-
-    try:
-        node = ast.parse(text.strip(), mode="eval").body
-        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
-            if any(k.arg is None for k in node.keywords):
-                raise ValueError("** in dict()")
-            return {k.arg: ast.literal_eval(k.value) for k in node.keywords}
-        value = ast.literal_eval(node)
-    except (SyntaxError, ValueError) as err:
-        raise CLIError(
-            f"{name} {text!r} cannot be read ({err}); allowed: dict(key=literal, ...) or a mapping of literals."
-        ) from err
-    if not isinstance(value, dict):
-        raise CLIError(f"{name} {text!r} is not a mapping; allowed: dict(key=literal, ...) or a mapping of literals.")
-    return value
 
 
 class StoreDict(argparse.Action):
@@ -113,7 +45,7 @@ class StoreDict(argparse.Action):
     def __call__(self, parser, namespace, values, option_string=None):
         try:
             setattr(namespace, self.dest, parse_env_kwargs(values))
-        except CLIError as err:
+        except RunError as err:
             parser.error(str(err))
 
 
@@ -159,8 +91,8 @@ def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namesp
     """(policy, env kwargs, model path or None) for parsed :func:`add_policy_arguments` flags; raises CLIError."""
     from sb3_mets.algos import ALGOS, PLANNERS
     from sb3_mets.envs.registration import env_id_problem
-    from sb3_mets.runs.files import find_model
     from sb3_mets.runs.policies import load_policy
+    from sb3_mets.runs.run_folders import find_model
 
     if args.algo not in ALGOS and args.algo not in PLANNERS:
         raise CLIError(f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")

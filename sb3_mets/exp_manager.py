@@ -31,14 +31,15 @@ from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from stable_baselines3.common.utils import ConstantSchedule
 from stable_baselines3.common.vec_env import VecEnv
 
-from sb3_mets.algos import ALGOS, env_needs
-from sb3_mets.cli import CLIError, parse_policy_kwargs
-from sb3_mets.envs import METSConfig, make_vec_env
-from sb3_mets.envs.config import with_required
+from sb3_mets.algos import ALGOS
+from sb3_mets.envs import make_vec_env
 from sb3_mets.hpo import CONVERTERS, SAMPLERS, open_study, run_trial, write_study_report
 from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
+from sb3_mets.runs.errors import RunError
 from sb3_mets.runs.files import default_config_path, read_zoo_entry
-from sb3_mets.runs.training import budget_overshoot, check_hyperparameter_keys, run_logger
+from sb3_mets.runs.resume import shorter_path
+from sb3_mets.runs.training import budget_overshoot, check_hyperparameter_keys, merged_env_kwargs, run_logger
+from sb3_mets.runs.values import parse_policy_kwargs
 
 __all__ = ["METSExperimentManager", "EVAL_SEED_OFFSET"]
 
@@ -95,16 +96,15 @@ class METSExperimentManager(ExperimentManager):
         from collections import OrderedDict
         from pprint import pprint
 
-        from sb3_mets.cli import shorter_path
-
-        entry = self._config_entry()
+        entry = read_zoo_entry(self.config, self.env_name.gym_id, self.algo)  # -conf FILE, or zoo_configs/ALGO.yml
         hyperparams = dict(entry)
         if self.storage and self.study_name and self.trial_id is not None:
             hyperparams.update(self.load_trial(self.storage, self.study_name, self.trial_id))
         hyperparams.update(self.custom_hyperparams or {})
         check_hyperparameter_keys(ALGOS[self.algo], self.algo, hyperparams, self.config)
         params_env_kwargs = (self.custom_hyperparams or {}).get("env_kwargs") or {}
-        merged, eval_kwargs = self._merged_env_kwargs(entry.get("env_kwargs") or {}, params_env_kwargs)
+        layers = (entry.get("env_kwargs") or {}, params_env_kwargs, self._cli_env_kwargs)
+        merged, eval_kwargs, self.n_uavs = merged_env_kwargs(self.algo, layers, self._cli_eval_env_kwargs)
         hyperparams["env_kwargs"] = merged
         saved = OrderedDict(sorted(hyperparams.items()))
         if isinstance(hyperparams.get("policy_kwargs"), str):  # rl_zoo3 would eval() it: read literals only
@@ -113,28 +113,6 @@ class METSExperimentManager(ExperimentManager):
         print(f"Loading hyperparameters from: {shorter_path(self.config)}")
         pprint(saved)
         return hyperparams, saved
-
-    def _config_entry(self) -> dict[str, Any]:
-        """The ``-conf`` file's (or ``zoo_configs/ALGO.yml``'s) entry for this env id, else its ``default``."""
-        return read_zoo_entry(self.config, self.env_name.gym_id, self.algo)
-
-    def _merged_env_kwargs(self, yaml_env_kwargs: dict[str, Any], params_env_kwargs: Any) -> tuple[dict, dict]:
-        """(training, evaluation) env kwargs: the config's, then ``-params env_kwargs:...`` (a string or a mapping),
-        then ``--env-kwargs`` (and ``--eval-env-kwargs`` for evaluation), then the algorithm's needs; each checked
-        by ``METSConfig`` (a ValueError naming a bad key or value)."""
-        if isinstance(params_env_kwargs, str):
-            params_env_kwargs = parse_policy_kwargs(params_env_kwargs, name="env_kwargs")
-        if not isinstance(params_env_kwargs, dict):
-            raise CLIError(
-                f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {params_env_kwargs!r}."
-            )
-        needs = env_needs(self.algo)
-        merged = with_required({**yaml_env_kwargs, **params_env_kwargs, **self._cli_env_kwargs}, needs, f"--algo {self.algo}")
-        eval_kwargs = {**merged, **(self._cli_eval_env_kwargs or {}), **needs}
-        for kw in (merged, eval_kwargs):
-            config = METSConfig.from_kwargs(**kw)  # ValueError names a bad key or value, before any folder exists
-        self.n_uavs = config.n_uavs
-        return merged, eval_kwargs
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
@@ -252,9 +230,9 @@ class METSExperimentManager(ExperimentManager):
             check_model(self.trained_agent, self.algo, fix="--algo {made}")
             return super()._load_pretrained_agent(hyperparams, env)
         except WrongModelError as err:
-            raise CLIError(f"{flag}{err}") from err
+            raise RunError(f"{flag}{err}") from err
         except (ValueError, KeyError, zipfile.BadZipFile) as err:  # a zip that is not an SB3 model
-            raise CLIError(f"{flag}{self.trained_agent} cannot be loaded as a {self.algo} model: {err}") from err
+            raise RunError(f"{flag}{self.trained_agent} cannot be loaded as a {self.algo} model: {err}") from err
 
     def _save_config(self, saved_hyperparams: dict[str, Any]) -> None:
         if self.resume_run is not None:  # the run's own config.yml and args.yml stay as they were

@@ -80,7 +80,7 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
 
 @pytest.mark.slow
 def test_benchmark_train_and_latency_functions(tmp_path):
-    from sb3_mets.benchmark import bench_train
+    from sb3_mets.runs.bench_train import bench_train
     from sb3_mets.runs.measure import bench_latency
 
     parts = []
@@ -96,7 +96,7 @@ def test_benchmark_train_and_latency_functions(tmp_path):
 def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatch, capsys):
     """A drift of the machine's speed must touch both VecEnvs alike: their runs alternate, and the ratio is also
     taken per pair of neighbouring runs."""
-    import sb3_mets.benchmark as bench
+    import sb3_mets.runs.bench_train as bench
 
     calls = []
 
@@ -147,7 +147,7 @@ def test_lawnmower_paths_cover_the_map_and_it_flies_them():
 
 @pytest.mark.slow
 def test_soak_runs_the_episodes_and_samples_memory():
-    from sb3_mets.benchmark import soak
+    from sb3_mets.runs.bench_env import soak
 
     row = soak({"max_steps": 5}, episodes=200, copies=10, samples=4)
     assert row["episodes"] >= 200 and len(row["rss_mb"]) == 4 and all(m > 0 for m in row["rss_mb"])
@@ -156,17 +156,18 @@ def test_soak_runs_the_episodes_and_samples_memory():
 
 
 def test_policy_kwargs_strings_are_read_without_eval():
-    from sb3_mets.cli import CLIError, parse_policy_kwargs
+    from sb3_mets.runs import RunError
+    from sb3_mets.runs.values import parse_policy_kwargs
 
     assert parse_policy_kwargs("dict(net_arch=[64, 64], mixer_embed_dim=32)") == {"net_arch": [64, 64], "mixer_embed_dim": 32}
     assert parse_policy_kwargs("{'net_arch': [32]}") == {"net_arch": [32]}
     for text in ("dict(net_arch=__import__('os').getcwd())", "[1, 2]", "dict(**x)"):
-        with pytest.raises(CLIError, match="policy_kwargs"):
+        with pytest.raises(RunError, match="policy_kwargs"):
             parse_policy_kwargs(text)
 
 
 def test_key_value_items_keep_a_dict_string_whose_colons_are_not_yaml():
-    from sb3_mets.cli import parse_env_kwargs, parse_policy_kwargs
+    from sb3_mets.runs.values import parse_env_kwargs, parse_policy_kwargs
 
     text = "dict(net_arch=[64, 64], critic_extractor_kwargs={'pool': 1})"
     items = parse_env_kwargs([f"policy_kwargs:{text}", "gcla:True", "grid:[30, 30]", "sched:lin_5e-4", "m:{a: 1}"])

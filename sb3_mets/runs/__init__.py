@@ -21,7 +21,7 @@ from sb3_mets.envs.lazy import lazy_attributes
 from sb3_mets.runs.errors import RunError
 
 _LAZY = {
-    "find_model": "sb3_mets.runs.files",
+    "find_model": "sb3_mets.runs.run_folders",
     "load_policy": "sb3_mets.runs.policies",
     "evaluate_team": "sb3_mets.runs.flights",
     "fly": "sb3_mets.runs.flights",

@@ -1,5 +1,5 @@
-"""What a training run checks and sets up around ``model.learn``: hyperparameter keys, the budget, the logger,
-and the signals that stop it."""
+"""What a training run checks and sets up around ``model.learn``: hyperparameter keys, the env values, the
+budget, the logger, and the signals that stop it."""
 
 from __future__ import annotations
 
@@ -17,8 +17,17 @@ from stable_baselines3.common.utils import configure_logger
 
 from sb3_mets.runs.errors import RunError
 from sb3_mets.runs.progress_log import ContinuedCSVOutputFormat
+from sb3_mets.runs.values import parse_policy_kwargs
 
-__all__ = ["ZOO_KEYS", "accepted_parameters", "check_hyperparameter_keys", "budget_overshoot", "run_logger", "stops"]
+__all__ = [
+    "ZOO_KEYS",
+    "accepted_parameters",
+    "check_hyperparameter_keys",
+    "merged_env_kwargs",
+    "budget_overshoot",
+    "run_logger",
+    "stops",
+]
 
 #: keys of a Zoo config entry that are the Zoo's (or ours), not the algorithm's
 ZOO_KEYS = frozenset(
@@ -65,6 +74,30 @@ def check_hyperparameter_keys(cls: type, algo: str, hyperparams: dict[str, Any],
             f"{names}: not {'a hyperparameter' if len(unknown) == 1 else 'hyperparameters'} of {algo} "
             f"(from {source} or -params); allowed: {listed}, policy_kwargs."
         )
+
+
+def merged_env_kwargs(algo: str, given: tuple[dict | str, ...], eval_given: dict | None) -> tuple[dict, dict, int]:
+    """(training env kwargs, evaluation env kwargs, UAVs per copy): ``given`` one over the other (a config's, then
+    ``-params env_kwargs:...``, a string or a mapping, then ``--env-kwargs``), ``eval_given``
+    (``--eval-env-kwargs``) over them for evaluation, and what the algorithm reads over both. Each is checked by
+    ``METSConfig`` (a ValueError naming a bad key or value) before any folder exists."""
+    from sb3_mets.algos import env_needs
+    from sb3_mets.envs import METSConfig
+    from sb3_mets.envs.config import with_required
+
+    layers = []
+    for kwargs in given:
+        if isinstance(kwargs, str):
+            kwargs = parse_policy_kwargs(kwargs, name="env_kwargs")
+        if not isinstance(kwargs, dict):
+            raise RunError(f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {kwargs!r}.")
+        layers.append(kwargs)
+    needs = env_needs(algo)
+    merged = with_required({k: v for kwargs in layers for k, v in kwargs.items()}, needs, f"--algo {algo}")
+    eval_kwargs = {**merged, **(eval_given or {}), **needs}
+    for kwargs in (merged, eval_kwargs):
+        config = METSConfig.from_kwargs(**kwargs)
+    return merged, eval_kwargs, config.n_uavs
 
 
 def budget_overshoot(model, steps: int, n_uavs: int, already: int = 0) -> str | None:
