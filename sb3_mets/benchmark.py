@@ -19,49 +19,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
-import time
 from typing import Any
 
 from sb3_mets.cli import ArgumentParser, StoreDict
+from sb3_mets.experiments.grid_bench import run_grid_benchmarks
 from sb3_mets.runs.bench_env import pin, run_env_benchmarks, run_latency_benchmarks, run_soak_benchmarks
 from sb3_mets.runs.bench_train import run_busy_benchmarks, run_train_benchmarks
 from sb3_mets.runs.measure import machine_info
 from sb3_mets.runs.threads import TORCH_THREADS, set_torch_threads
-
-
-def bench_grid(workers: int, tmpdir: str, jobs: int = 4, budget: int = 6000) -> float:
-    """Wall seconds of ``jobs`` equal tiny trainings (mappo, ``budget`` agent-steps) as tasks of a local Ray with
-    ``workers`` CPUs."""
-    from sb3_mets.experiments.jobs import TrainJob, run_ray
-
-    out = os.path.join(tmpdir, f"grid_{workers}")
-    grid = [TrainJob("mappo", seed, budget, out, budget, 1, ("n_envs:2", "n_steps:100")) for seed in range(jobs)]
-    t0 = time.perf_counter()
-    _, failures = run_ray(grid, "local", report=lambda line: None, local_cpus=workers)  # it imports ray (for a local
-    seconds = time.perf_counter() - t0  # head, with the settings that one needs): imported here only after it
-    import ray
-
-    ray.shutdown()
-    if failures:
-        raise RuntimeError("; ".join(failures))
-    return seconds
-
-
-def run_grid_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
-    import tempfile
-
-    rows = []
-    with tempfile.TemporaryDirectory() as tmpdir:
-        for workers in (1, 2):
-            wall = bench_grid(workers, tmpdir)
-            rows.append({"benchmark": "grid", "ray_workers": workers, "trainings": 4, "wall_s": wall})
-            print(f"  4 tiny trainings on {workers} local Ray worker(s): {wall:.1f} s", flush=True)
-    rows.append({"benchmark": "grid", "speedup": rows[0]["wall_s"] / rows[1]["wall_s"]})
-    print(f"  speed-up with 2 workers: {rows[-1]['speedup']:.2f}x", flush=True)
-    return rows
-
 
 BENCHMARKS = {
     "env": run_env_benchmarks,

@@ -1,22 +1,15 @@
-"""rl_zoo3's ExperimentManager, adapted to METS: env creation, the algorithms, YAML checks, METS metrics.
+"""rl_zoo3's ExperimentManager for METS. What differs from the RL Zoo, and why:
 
-What differs from the RL Zoo, and why:
-
-- envs are the parameter-shared METS VecEnvs (``make_vec_env``): ``n_envs`` counts env copies, each of
-  N_u UAV slots, so frequencies given in timesteps (agent-steps) are divided by copies × UAVs;
-- ``env_kwargs`` from the command line (``--env-kwargs``, or ``-params env_kwargs:dict(...)``) update the YAML's
-  instead of replacing them (a GCLA row keeps its ``gcla: true``), and each algorithm's needs (``obs_type: dict``
-  for the MAPPO family) are added;
-- configs are read from this project's ``zoo_configs/`` and checked, with clear errors, before any log
-  folder is made;
-- evaluation counts team episodes and logs the METS metrics; the logger writes stdout, CSV
-  (``progress.csv``) and, with ``-tb``, TensorBoard;
+- envs are the parameter-shared METS VecEnvs: ``n_envs`` counts env copies of N_u UAV slots each, so frequencies
+  in timesteps (agent-steps) are divided by copies × UAVs;
+- ``--env-kwargs`` and ``-params env_kwargs:...`` update the config's env kwargs instead of replacing them (a
+  GCLA row keeps its ``gcla: true``), and each algorithm's needs are added; all is checked before any folder exists;
+- evaluation counts team episodes and logs the METS metrics; ``progress.csv`` is written beside stdout;
 - a run folder can be resumed (``resume_run``): its model, timestep count, schedules and logs go on;
 - Optuna trials sample our search spaces and maximize a METS metric (``optimize_metric``; ``sb3_mets.hpo``).
 
-rl_zoo3 looks the algorithm classes, samplers and converters up in its module-level tables (``ALGOS``,
-``HYPERPARAMS_SAMPLER``, ``HYPERPARAMS_CONVERTER``) and takes no argument for them: ours are added to them
-here, once, when this module is imported. Every other step is rl_zoo3's, through ``super()``.
+rl_zoo3 looks algorithms, samplers and converters up in its module-level tables (``ALGOS``, ``HYPERPARAMS_SAMPLER``,
+``HYPERPARAMS_CONVERTER``): ours are added to them when this module is imported. The rest goes through ``super()``.
 """
 
 from __future__ import annotations
@@ -28,7 +21,6 @@ from typing import Any
 from rl_zoo3.exp_manager import ExperimentManager
 from rl_zoo3.hyperparams_opt import HYPERPARAMS_CONVERTER, HYPERPARAMS_SAMPLER
 from rl_zoo3.utils import ALGOS as ZOO_ALGOS
-from stable_baselines3.common.utils import ConstantSchedule
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mets.algos import ALGOS
@@ -38,7 +30,7 @@ from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
 from sb3_mets.runs.errors import RunError
 from sb3_mets.runs.files import default_config_path, read_zoo_entry
 from sb3_mets.runs.resume import shorter_path
-from sb3_mets.runs.training import budget_overshoot, check_hyperparameter_keys, merged_env_kwargs, run_logger
+from sb3_mets.runs.training import Continuing, budget_overshoot, check_hyperparameter_keys, merged_env_kwargs, run_logger
 from sb3_mets.runs.values import parse_policy_kwargs
 
 __all__ = ["METSExperimentManager", "EVAL_SEED_OFFSET"]
@@ -79,12 +71,32 @@ class METSExperimentManager(ExperimentManager):
         self._cli_eval_env_kwargs = None if self._eval_env_kwargs_args is None else dict(self._eval_env_kwargs_args)
         #: UAVs per env copy, read from the scenario by read_hyperparameters
         self.n_uavs: int | None = None
-        self._trials_before = 0  # trials of the study before this worker's (hyperparameters_optimization)
+        self._study, self._trials_before = None, 0  # the search's study, and its trials before this worker's
         if self.resume_run is not None:
             self.save_path = self.resume_run.rstrip("/")
             self.params_path = os.path.join(self.save_path, self.env_name)
             self.trained_agent = os.path.join(self.save_path, f"{self.env_name}.zip")
             self.continue_training = True
+
+    @classmethod
+    def from_args(cls, args, **ours) -> METSExperimentManager:
+        """The manager of rl_zoo3's ``train()`` for its parsed flags: each flag given to the parameter of its name,
+        the few whose names differ by hand; ``ours``: this class's own parameters."""
+        import inspect
+        import sys
+        import uuid
+
+        same = [name for name in inspect.signature(ExperimentManager.__init__).parameters if name not in ("self", "args")]
+        return cls(
+            args,
+            **{name: getattr(args, name) for name in same if hasattr(args, name)},
+            env_id=args.env,
+            n_eval_episodes=args.eval_episodes,
+            config=args.conf_file,
+            uuid_str=f"_{uuid.uuid4()}" if args.uuid else "",
+            show_progress=args.progress or sys.stdout.isatty(),
+            **ours,
+        )
 
     # ------------------------------------------------------------------ hyperparameters
     def read_hyperparameters(self) -> tuple[dict[str, Any], dict[str, Any]]:
@@ -116,14 +128,11 @@ class METSExperimentManager(ExperimentManager):
 
     @staticmethod
     def _preprocess_schedules(hyperparams: dict[str, Any]) -> dict[str, Any]:
+        """rl_zoo3's, and MAPPO's ``critic_learning_rate`` (a key the Zoo does not know) read as ``learning_rate``."""
         hyperparams = ExperimentManager._preprocess_schedules(hyperparams)
-        value = hyperparams.get("critic_learning_rate")  # a MAPPO key the Zoo does not know
-        if isinstance(value, str):
-            hyperparams["critic_learning_rate"] = ExperimentManager._preprocess_schedules({"learning_rate": value})[
-                "learning_rate"
-            ]
-        elif isinstance(value, (float, int)):
-            hyperparams["critic_learning_rate"] = ConstantSchedule(float(value))
+        if "critic_learning_rate" in hyperparams:
+            critic = ExperimentManager._preprocess_schedules({"learning_rate": hyperparams["critic_learning_rate"]})
+            hyperparams["critic_learning_rate"] = critic["learning_rate"]
         return hyperparams
 
     # ------------------------------------------------------------------ envs and callbacks
@@ -179,27 +188,26 @@ class METSExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------ hyperparameter search
     def objective(self, trial) -> float:
+        self._study = trial.study  # for the report: rl_zoo3 keeps its study to itself
         return run_trial(self, trial)
 
     def hyperparameters_optimization(self) -> None:
-        """rl_zoo3's search on shared storage (a journal file ``*.log``, ``sqlite:///...`` or ``postgresql://...``):
-        workers started with the same ``--storage`` and ``--study-name`` share one study, and
-        ``--max-total-trials`` bounds it over all of them. The study is opened first (:func:`~sb3_mets.hpo.open_study`:
-        workers starting together race to create a database's tables), so that a worker joining a study with
-        trials seeds its sampler ``--seed`` + their count (``--seed`` would draw the first worker's startup trials
-        again). After rl_zoo3's report, the trials (CSV) and the optimization history and parameter importances
-        (PNG, matplotlib) are written to ``-f LOG/ALGO/report_STUDY*``."""
-        study = open_study(self.storage, self.study_name, None, None) if self.storage else None
-        self._trials_before = len(study.trials) if study is not None else 0
+        """rl_zoo3's search (``--storage``: a journal file ``*.log``, ``sqlite:///...`` or ``postgresql://...``, shared
+        by the workers of one ``--study-name``). The study is opened first (workers starting together race to create
+        a database's tables: :func:`~sb3_mets.hpo.open_study`), and a worker joining a study with trials seeds its
+        sampler ``--seed`` + their count, not ``--seed`` (which would draw the first worker's startup trials again).
+        Then the report: ``-f LOG/ALGO/report_STUDY.csv`` and its history and importances plots (PNG)."""
+        self._study = open_study(self.storage, self.study_name, None, None) if self.storage else None
+        self._trials_before = len(self._study.trials) if self._study is not None else 0
         try:
             super().hyperparameters_optimization()
         except ValueError as err:  # rl_zoo3 asks for the best trial of a study none of whose trials finished
             if "No trials are completed yet" not in str(err):
                 raise
             print("No trial of the study finished.")
-        if study is not None:
-            prefix = os.path.join(self.log_folder, self.algo, f"report_{study.study_name}")
-            write_study_report(study, prefix, self.optimize_metric)
+        if self._study is not None:
+            prefix = os.path.join(self.log_folder, self.algo, f"report_{self._study.study_name}")
+            write_study_report(self._study, prefix, self.optimize_metric)
 
     def _create_sampler(self, sampler_method: str):
         seed, self.seed = self.seed, self.seed + self._trials_before
@@ -257,20 +265,6 @@ class METSExperimentManager(ExperimentManager):
             return super().learn(model)
         self.n_timesteps = budget - done  # what is left, counted on from the saved timesteps
         try:
-            super().learn(_Continuing(model))
+            super().learn(Continuing(model))
         finally:
             self.n_timesteps = budget
-
-
-class _Continuing:
-    """A model whose ``learn`` continues its timestep count: rl_zoo3's ``learn`` calls ``model.learn(n)``, which
-    starts it again (and with it the schedules and the logs' x axis)."""
-
-    def __init__(self, model) -> None:
-        self._model = model
-
-    def __getattr__(self, name: str):
-        return getattr(self._model, name)
-
-    def learn(self, *args, **kwargs):
-        return self._model.learn(*args, reset_num_timesteps=False, **kwargs)

@@ -149,20 +149,6 @@ def _problem(args: argparse.Namespace) -> str | None:
     return None
 
 
-def _check_writable(folder: str) -> None:
-    """Fail before training, not after it, when the log folder cannot be written."""
-    import tempfile
-
-    from sb3_mets.cli import CLIError
-
-    try:
-        os.makedirs(folder, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write_test_"):
-            pass
-    except OSError as err:
-        raise CLIError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
-
-
 def _budget(text: str) -> int:
     """``-n``: a positive integer (rl_zoo3 would read any value <= 0 as "the config's budget", silently)."""
     try:
@@ -175,9 +161,9 @@ def _budget(text: str) -> int:
 
 
 def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: str | None):
-    """rl_zoo3's ``train()`` from its parsed flags, up to the experiment manager (ours, with our options)."""
+    """rl_zoo3's ``train()`` from its parsed flags up to the experiment manager (ours): the gym packages imported,
+    a seed drawn when none is given, torch's threads set, and the manager made from the flags."""
     import importlib
-    import uuid
 
     import numpy as np
     from stable_baselines3.common.utils import set_random_seed
@@ -193,60 +179,7 @@ def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: 
     set_torch_threads(args.num_threads)
     print("=" * 10, args.env, "=" * 10)
     print(f"Seed: {args.seed}")
-    return METSExperimentManager(
-        args,
-        args.algo,
-        args.env,
-        args.log_folder,
-        tensorboard_log=args.tensorboard_log,
-        n_timesteps=args.n_timesteps,
-        eval_freq=args.eval_freq,
-        n_eval_episodes=args.eval_episodes,
-        save_freq=args.save_freq,
-        hyperparams=args.hyperparams,
-        env_kwargs=args.env_kwargs,
-        eval_env_kwargs=args.eval_env_kwargs,
-        trained_agent=args.trained_agent,
-        optimize_hyperparameters=args.optimize_hyperparameters,
-        storage=args.storage,
-        study_name=args.study_name,
-        n_trials=args.n_trials,
-        max_total_trials=args.max_total_trials,
-        n_jobs=args.n_jobs,
-        sampler=args.sampler,
-        pruner=args.pruner,
-        optimization_log_path=args.optimization_log_path,
-        n_startup_trials=args.n_startup_trials,
-        n_evaluations=args.n_evaluations,
-        truncate_last_trajectory=args.truncate_last_trajectory,
-        uuid_str=f"_{uuid.uuid4()}" if args.uuid else "",
-        seed=args.seed,
-        log_interval=args.log_interval,
-        save_replay_buffer=args.save_replay_buffer,
-        verbose=args.verbose,
-        n_eval_envs=args.n_eval_envs,
-        no_optim_plots=args.no_optim_plots,
-        device=args.device,
-        config=args.conf_file,
-        show_progress=args.progress or sys.stdout.isatty(),
-        trial_id=args.trial_id,
-        vec_env_kind=args.vec_env,
-        resume_run=resume,
-        optimize_metric=optimize_metric,
-    )
-
-
-def _discard_empty_run(manager, resume: str | None) -> None:
-    """Remove the run folder this command made if it failed before saving any model (no empty runs left)."""
-    import shutil
-
-    if resume is not None or manager is None or not os.path.isdir(manager.save_path):
-        return
-    if not any(name.endswith(".zip") for name in os.listdir(manager.save_path)):
-        shutil.rmtree(manager.save_path, ignore_errors=True)
-        algo_folder = os.path.dirname(manager.save_path)  # logs/ALGO, if this run was all it held
-        if os.path.isdir(algo_folder) and not os.listdir(algo_folder):
-            os.rmdir(algo_folder)
+    return METSExperimentManager.from_args(args, vec_env_kind=args.vec_env, resume_run=resume, optimize_metric=optimize_metric)
 
 
 def _no_algorithm(parser: argparse.ArgumentParser) -> int:
@@ -265,8 +198,9 @@ def _no_algorithm(parser: argparse.ArgumentParser) -> int:
 def main(argv: list[str] | None = None) -> int:
     import sb3_mets  # noqa: F401  (registers METS-v1)
     from sb3_mets.runs.errors import RunError
+    from sb3_mets.runs.flights import final_evaluation
     from sb3_mets.runs.resume import resume_arguments, resume_command
-    from sb3_mets.runs.training import stops
+    from sb3_mets.runs.training import check_writable, discard_empty_run, stops
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -290,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
     manager = None
     with stops() as stopped:  # Ctrl-C and SIGTERM stop the training; the model is saved all the same
         try:
-            _check_writable(args.log_folder)
+            check_writable(args.log_folder)
             manager = _experiment_manager(args, optimize_metric, resume)
             # rl_zoo3's train(): set up, then train and save, or search
             results = manager.setup_experiment()
@@ -308,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
                 )
                 return 130
             if final_eval:
-                _final_evaluation(manager, final_eval)
+                model_path = os.path.join(manager.save_path, f"{manager.env_name}.zip")
+                print("\n".join(final_evaluation(manager.algo, model_path, final_eval)))
         except KeyboardInterrupt:  # before training started (or while saving): nothing half-written is left
             print("\ninterrupted before the training started or while saving; nothing to resume.", file=sys.stderr)
             return 130
@@ -320,22 +255,11 @@ def main(argv: list[str] | None = None) -> int:
             )
             return 2
         except (RunError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
-            _discard_empty_run(manager, resume)
+            if resume is None and manager is not None:
+                discard_empty_run(manager.save_path)
             print(f"error: {err}", file=sys.stderr)
             return 2
     return 0
-
-
-def _final_evaluation(manager, episodes: int) -> None:
-    from sb3_mets.runs.flights import fly
-    from sb3_mets.runs.policies import load_policy
-    from sb3_mets.runs.stats import report_lines
-
-    path = os.path.join(manager.save_path, f"{manager.env_name}.zip")
-    policy, env_kwargs = load_policy(manager.algo, path, {})
-    results = fly(policy, env_kwargs, episodes, seed=0)
-    print(f"\nfinal evaluation of {path}: {episodes} episodes (seeds 0..{episodes - 1}), deterministic, mean ± std")
-    print("\n".join(report_lines(results, episodes=False)))
 
 
 if __name__ == "__main__":

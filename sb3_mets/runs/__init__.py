@@ -1,6 +1,8 @@
 """The runs library: what the CLIs and the experiments do with a learner, as functions.
 
-- :mod:`~sb3_mets.runs.files`: find a run's model (final, best, a checkpoint) and read its run files;
+- :mod:`~sb3_mets.runs.run_folders`: find a run's model (final, best, a checkpoint) in the Zoo's log layout;
+- :mod:`~sb3_mets.runs.files`, :mod:`~sb3_mets.runs.values`: read a run's files and Zoo configs, and values
+  given as text (without ``eval``);
 - :mod:`~sb3_mets.runs.policies`: load a model (its provenance checked) or a planner by name;
 - :mod:`~sb3_mets.runs.flights`: fly team episodes on the batched VecEnv, one PettingZoo episode, a drawn one;
 - :mod:`~sb3_mets.runs.stats`: their statistics, printable lines and evaluation files;
@@ -9,7 +11,10 @@
   and continued logs;
 - :mod:`~sb3_mets.runs.collisions`, :mod:`~sb3_mets.runs.onnx_export`, :mod:`~sb3_mets.runs.measure`: the
   collision audit, the ONNX export of an actor, measured speeds;
-- :mod:`~sb3_mets.runs.resume`: the command line that continues an interrupted run.
+- :mod:`~sb3_mets.runs.training`, :mod:`~sb3_mets.runs.threads`: what a training checks and sets up around
+  ``learn`` (hyperparameter keys, env values, the budget, the logger, the stop signals), torch threads;
+- :mod:`~sb3_mets.runs.resume`: the command line that continues an interrupted run;
+- :mod:`~sb3_mets.runs.bench_env`, :mod:`~sb3_mets.runs.bench_train`: the benchmarks' measurements.
 
 Every expected error is a :class:`~sb3_mets.runs.errors.RunError`. Names are imported on first use, so that
 ``import sb3_mets.runs`` stays light.

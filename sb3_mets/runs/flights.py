@@ -160,3 +160,15 @@ def record_flight(
         os.makedirs(os.path.dirname(os.path.abspath(gif)), exist_ok=True)
         images[0].save(gif, save_all=True, append_images=images[1:], duration=int(1000 / fps), loop=0)
     return kept
+
+
+def final_evaluation(algo: str, model_path: str, episodes: int) -> list[str]:
+    """``train --final-eval N``: the saved model flown for ``episodes`` episodes (seeds 0..N-1, deterministic), as
+    printable lines (mean ± std of each metric)."""
+    from sb3_mets.runs.policies import load_policy
+    from sb3_mets.runs.stats import report_lines
+
+    policy, env_kwargs = load_policy(algo, model_path, {})
+    results = fly(policy, env_kwargs, episodes, seed=0)
+    head = f"\nfinal evaluation of {model_path}: {episodes} episodes (seeds 0..{episodes - 1}), deterministic, mean ± std"
+    return [head, *report_lines(results, episodes=False)]

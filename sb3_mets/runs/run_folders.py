@@ -27,7 +27,7 @@ def find_model(
     :param checkpoint: the checkpoint ``--save-freq`` wrote after this many agent-steps (``rl_model_<N>_steps.zip``)
     :param last_checkpoint: the checkpoint with the most agent-steps
     """
-    from rl_zoo3.utils import get_latest_run_id  # rl_zoo3 imports SB3 and torch: loaded when a run is looked up
+    from stable_baselines3.common.utils import get_latest_run_id  # SB3 imports torch: loaded when a run is looked up
 
     log_path = os.path.join(folder, algo)
     if exp_id == 0:

@@ -20,6 +20,9 @@ from sb3_mets.runs.progress_log import ContinuedCSVOutputFormat
 from sb3_mets.runs.values import parse_policy_kwargs
 
 __all__ = [
+    "check_writable",
+    "discard_empty_run",
+    "Continuing",
     "ZOO_KEYS",
     "accepted_parameters",
     "check_hyperparameter_keys",
@@ -158,3 +161,42 @@ def stops() -> Iterator[list[int]]:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+class Continuing:
+    """A model whose ``learn`` continues its timestep count, for a caller that calls ``model.learn(n)`` (rl_zoo3's
+    ``ExperimentManager.learn``), which starts it again, and with it the schedules and the logs' x axis."""
+
+    def __init__(self, model) -> None:
+        self._model = model
+
+    def __getattr__(self, name: str):
+        return getattr(self._model, name)
+
+    def learn(self, *args, **kwargs):
+        return self._model.learn(*args, reset_num_timesteps=False, **kwargs)
+
+
+def check_writable(folder: str) -> None:
+    """A RunError before training, not after it, when the log folder cannot be written."""
+    import tempfile
+
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write_test_"):
+            pass
+    except OSError as err:
+        raise RunError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
+
+
+def discard_empty_run(run_folder: str) -> None:
+    """Remove a run folder that holds no model (a training that failed before saving any), and its algorithm's
+    folder if that run was all it held: no empty runs are left to be found as the latest."""
+    import shutil
+
+    if not os.path.isdir(run_folder) or any(name.endswith(".zip") for name in os.listdir(run_folder)):
+        return
+    shutil.rmtree(run_folder, ignore_errors=True)
+    algo_folder = os.path.dirname(run_folder)
+    if os.path.isdir(algo_folder) and not os.listdir(algo_folder):
+        os.rmdir(algo_folder)
