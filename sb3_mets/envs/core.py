@@ -118,7 +118,7 @@ class METSCore:
         self.step_collisions = np.zeros((B, U), dtype=bool)
         self.step_info_gain = np.zeros(B)
 
-        self._row_start = (np.arange(B) * (g.n_cells + 1))[:, None]
+        self._row_start = g.row_starts(B)
         self._zeros = np.zeros(B, dtype=np.int64)
         w1, w2, w3 = cfg.reward_weights
         self._reward_coef = (w1 * cfg.r_first, w1 * cfg.r_again, w2, w3 * cfg.r_collision)
@@ -131,17 +131,11 @@ class METSCore:
         sl = self.obs_layout.slices()
         self._obs_slices = sl
         self._loc_slice = slice(sl["own_cell"].start, sl["other_cells"].stop)
-        # the step (counted from the core's making) at which each cell was last scanned, and the step at which
-        # each copy's episode began: "scanned this step" (phase 4) and "scanned this episode" (coverage) both
-        # read from it
-        self._last_scan = np.zeros((B, g.n_cells + 1), dtype=np.int64)
-        self._scan_stamp = 0
-        self._episode_stamp = np.zeros(B, dtype=np.int64)
 
     @property
     def scanned(self) -> np.ndarray:
-        """(n_copies, cells + 1) bool: scanned at least once this episode."""
-        return self._last_scan > self._episode_stamp[:, None]
+        """(n_copies, cells + 1) bool: scanned at least once this episode (the TEPM's record)."""
+        return self.tepm.scanned
 
     # ------------------------------------------------------------------ seeding, reset, hand-made layouts
     def seed(self, seeds) -> None:
@@ -163,7 +157,6 @@ class METSCore:
         self.uav_xy[idx] = cfg.base
         self.obstacles.discover(self.uav_cell[idx], idx)
         self.tepm.reset(idx)
-        self._episode_stamp[idx] = self._scan_stamp
         self.t[idx] = 0
         self.total_entropy[idx] = self.tepm.total_entropy()[idx]
         for arr in (self.ep_reward, self.ep_collisions, self.ep_first, self.ep_again, self.ep_false):
@@ -253,10 +246,7 @@ class METSCore:
         rows, found = self.obstacles.discover(self.uav_cell)
         if rows.size:
             self.tepm.mark_obstacles(rows, found)
-        flat = self.tepm.scan(self.uav_cell, scan_draws, self.targets.report_prob)
-        self._scan_stamp += 1
-        self._last_scan.reshape(-1)[flat] = self._scan_stamp
-        return flat
+        return self.tepm.scan(self.uav_cell, scan_draws, self.targets.report_prob)
 
     def _events(self, scanned: np.ndarray, ascended: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Phase 4 (Eq. 11): target j is first searched the first time its cell, scanned this step, has b > ε;
@@ -265,18 +255,15 @@ class METSCore:
         Returns per copy (first searches, searches again, false alarms)."""
         eps, tg = self.config.confirm_threshold, self.targets
         at = tg.cell + self._row_start
-        seen = (self._last_scan.reshape(-1)[at] == self._scan_stamp) & (self.tepm.flat[at] > eps)
+        seen = self.tepm.scanned_this_step(at) & (self.tepm.flat[at] > eps)
         n_first, n_again = tg.record_searches(seen, self.t) if seen.any() else (self._zeros, self._zeros)
         changed = scanned if ascended is None else np.concatenate([scanned, ascended])
         return n_first, n_again, self._false_alarms(changed)
 
     def _false_alarms(self, changed: np.ndarray) -> np.ndarray:
         """Per copy: cells without a target among the flat ``changed`` whose b is above ε now and was not."""
-        C, eps = self.n_cells, self.config.confirm_threshold
-        above = self.tepm.above_flat
-        now = self.tepm.flat[changed] > eps
-        risen = changed[now & ~above[changed]]
-        above[changed] = now  # a cell listed twice has one belief: the same value twice
+        C = self.n_cells
+        risen = self.tepm.risen_above_threshold(changed)
         if not risen.size:
             return self._zeros
         risen = risen[(self.targets.at.reshape(-1)[risen] < 0) & (risen % (C + 1) != C)]

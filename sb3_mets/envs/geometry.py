@@ -76,6 +76,11 @@ class GridGeometry:
         self.placeable = np.flatnonzero((np.abs(xs - bx) > 1) | (np.abs(ys - by) > 1))
         self.zones = zone_matrix(nx, ny)
 
+    def row_starts(self, n_copies: int) -> np.ndarray:
+        """(n_copies, 1): where each copy's row starts in a flattened (n_copies, cells + 1) array, so that
+        ``cell + row_starts`` addresses copy i's cell in one 1-D index (cheaper than 2-D fancy indexing)."""
+        return (np.arange(n_copies) * (self.n_cells + 1))[:, None]
+
     def _table(self, offsets: np.ndarray) -> np.ndarray:
         """For every cell, the flat indices of ``cell + offset`` (the sink where off the map)."""
         px = self.cell_xy[:, :1] + offsets[None, :, 0]

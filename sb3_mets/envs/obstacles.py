@@ -29,7 +29,7 @@ class ObstacleMaps:
         self.collide = np.zeros((B, stride), dtype=bool)
         self.known = np.zeros((B, stride), dtype=bool)
         self.known_unsafe = np.zeros((B, stride), dtype=bool)
-        self._row_start = (np.arange(B) * stride)[:, None]
+        self._row_start = g.row_starts(B)
         self._window_ext = np.vstack([g.lsfv_window, np.full((1, g.lsfv_window.shape[1]), g.sink)])  # + the sink's row
         self._allocate(n_obstacles)
 

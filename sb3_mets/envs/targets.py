@@ -53,7 +53,7 @@ class EscapeTargets:
         self._report = (1.0 - p, p) if config.sensor_noise else (0.0, 1.0)  # (empty cell, stationary target)
         self.report_prob = np.full((B, stride), self._report[0])
         self._true_obstacles = true_obstacles
-        self._row_start = np.arange(B)[:, None] * stride
+        self._row_start = geometry.row_starts(B)
         self._goal_count = np.zeros(B * stride, dtype=np.int32)  # scratch of _move, kept at zero
         self._near = np.zeros(B * stride, dtype=bool)  # scratch of react, kept False
         self._make_views()

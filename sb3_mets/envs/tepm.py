@@ -17,7 +17,9 @@ class TEPM:
     the observations carry it, float32), ``entropy`` (H(b), Eq. 8) and the LSFV map (H(b), or −1 for known
     obstacles and off the map). The LSFV map is padded by the window's half-width with −1, so that each
     UAV's window is a slice of it (:meth:`windows`). Beliefs change through :meth:`scan` (Eq. 2) and
-    :meth:`relax` (Eq. 15); obstacles become −1 through :meth:`mark_obstacles`.
+    :meth:`relax` (Eq. 15); obstacles become −1 through :meth:`mark_obstacles`. It also keeps the record of the
+    scans (which cells the last scan covered, :meth:`scanned_this_step`, and which this episode, :attr:`scanned`)
+    and of b > ε (:meth:`risen_above_threshold`), which the step's events read (phase 4).
 
     :param known: the obstacle maps' ``known`` array (n_copies, cells + 1), read where the LSFV is written
     """
@@ -29,8 +31,14 @@ class TEPM:
         self.belief = np.full((B, C + 1), config.prior)
         self.belief32 = self.belief.astype(np.float32)
         self.entropy = np.zeros((B, C + 1))
-        #: b > ε, as of the last event check (the core's: docs/environment.md, "One step", phase 4)
+        #: b > ε, as of the last event check (docs/environment.md, "One step", phase 4: :meth:`risen_above_threshold`)
         self.above = np.zeros((B, C + 1), dtype=bool)
+        # the step (counted from the map's making) at which each cell was last scanned, and the step at which
+        # each copy's episode began: "scanned this step" (phase 4) and "scanned this episode" (coverage) both
+        # read from them
+        self._last_scan = np.zeros((B, C + 1), dtype=np.int64)
+        self._scan_stamp = 0
+        self._episode_stamp = np.zeros(B, dtype=np.int64)
         self._known = known
         p = self._pad = max(config.obstacle_radius, 1)
         nx, ny = config.grid_size
@@ -40,7 +48,7 @@ class TEPM:
         self._pad_of = np.append((xs + p) * (ny + 2 * p) + ys + p, 0).astype(np.intp)  # cell -> padded; sink -> a border
         self._pad_row = np.arange(B) * self._pad_stride
         self._scan_pad = self._pad_of[geometry.scan_disc]  # (cells, disc): the scan discs, in padded indices
-        self._row_start = (np.arange(B) * (C + 1))[:, None]
+        self._row_start = geometry.row_starts(B)
         sensor_p = config.sensor_p
         self._degenerate = not 1e-9 < sensor_p < 1 - 1e-9  # the likelihood ratio of Eq. 2 over/underflows there
         self._lr = (1.0, 1.0) if self._degenerate else ((1 - sensor_p) / sensor_p, sensor_p / (1 - sensor_p))
@@ -52,6 +60,7 @@ class TEPM:
         costs much less than 2-D, and the scans run every step."""
         self.flat = self.belief.reshape(-1)
         self.above_flat = self.above.reshape(-1)
+        self._last_scan_flat = self._last_scan.reshape(-1)
         self._belief32_flat = self.belief32.reshape(-1)
         self._entropy_flat = self.entropy.reshape(-1)
         self._known_flat = self._known.reshape(-1)
@@ -67,6 +76,7 @@ class TEPM:
         views = (
             "flat",
             "above_flat",
+            "_last_scan_flat",
             "_belief32_flat",
             "_entropy_flat",
             "_known_flat",
@@ -87,6 +97,7 @@ class TEPM:
         self.belief32[idx] = self.config.prior
         self.entropy[idx] = float(entropy(np.float64(self.config.prior)))
         self.above[idx] = self.config.prior > self.config.confirm_threshold
+        self._episode_stamp[idx] = self._scan_stamp
         self.redraw_lsfv(idx)
 
     def redraw_lsfv(self, idx: np.ndarray) -> None:
@@ -122,6 +133,8 @@ class TEPM:
                 b[idx] = np.minimum(np.maximum(post, lo, out=post), hi, out=post)
         flat = cells.reshape(-1)
         self._refresh(flat, (self._scan_pad[uav_cell] + self._pad_row[:, None, None]).reshape(-1))
+        self._scan_stamp += 1
+        self._last_scan_flat[flat] = self._scan_stamp
         return flat
 
     def relax(self, rows: np.ndarray, area: np.ndarray, factor: np.ndarray) -> np.ndarray:
@@ -152,6 +165,23 @@ class TEPM:
         self._lsfv_flat[padded] = np.where(self._known_flat[flat], -1.0, h)
 
     # ------------------------------------------------------------------ reads
+    @property
+    def scanned(self) -> np.ndarray:
+        """(n_copies, cells + 1) bool: scanned at least once this episode."""
+        return self._last_scan > self._episode_stamp[:, None]
+
+    def scanned_this_step(self, flat: np.ndarray) -> np.ndarray:
+        """Whether each of the flat cells ``flat`` was scanned by the last :meth:`scan`."""
+        return self._last_scan_flat[flat] == self._scan_stamp
+
+    def risen_above_threshold(self, flat: np.ndarray) -> np.ndarray:
+        """The flat cells among ``flat`` whose b is above ε (``confirm_threshold``) now and was not at the last
+        check; ``above`` is brought up to date. A cell listed twice has one belief: it is written the same twice."""
+        now = self.flat[flat] > self.config.confirm_threshold
+        risen = flat[now & ~self.above_flat[flat]]
+        self.above_flat[flat] = now
+        return risen
+
     def total_entropy(self) -> np.ndarray:
         """Σ_cells H(b) per copy (Eq. 13's sums), in bits."""
         return self.entropy[:, : self.geometry.n_cells].sum(axis=1)
