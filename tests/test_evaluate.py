@@ -143,7 +143,7 @@ def test_reading_a_shipped_agent_writes_nothing_into_it(tmp_path, monkeypatch, c
     monkeypatch.chdir(tmp_path)
     pick = ["--algo", "mappo", "-f", str(shipped), "--exp-id", "1"]
     assert evaluate.main([*pick, "--episodes", "1"]) == 0
-    assert enjoy.main([*pick, "--episodes", "1", "--gif", "flight.gif"]) == 0
+    assert enjoy.main([*pick, "--episodes", "1", "--gif", "flight.gif", "--env-kwargs", "max_steps:5"]) == 0  # 6 frames
     assert export.main([*pick, "--check", "50"]) == 0
     assert _digest(run) == before
     written = sorted(p.name for p in (tmp_path / "evaluation").iterdir())

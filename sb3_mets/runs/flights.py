@@ -142,17 +142,20 @@ def record_flight(
     frames: list[np.ndarray] = []
     kept: dict[int, np.ndarray] = {}
     for t, _ in enumerate(pettingzoo_flight(policy, env, seed, deterministic)):  # t = 0: the reset
-        frames.append(env.render())
-        if wanted is None or t in wanted:
-            kept[t] = frames[-1]
+        if gif or wanted is None or t in wanted:  # a frame costs a matplotlib drawing: only those asked for
+            frame = env.render()
+            frames.append(frame)
+            if wanted is None or t in wanted:
+                kept[t] = frame
         if wanted is not None and not (gif or picture) and t >= max(wanted, default=0):
             break
-    env.close()
     if picture:
         import matplotlib.image
 
+        last = frames[-1] if frames and (gif or wanted is None or t in wanted) else env.render()  # the last step's
         os.makedirs(os.path.dirname(os.path.abspath(picture)), exist_ok=True)
-        matplotlib.image.imsave(picture, frames[-1])
+        matplotlib.image.imsave(picture, last)
+    env.close()
     if gif:
         from PIL import Image
 
