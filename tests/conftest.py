@@ -73,3 +73,23 @@ def default_env():
     env = mets_v1.parallel_env()
     env.reset(seed=1)
     return env
+
+
+@pytest.fixture
+def run_cli(capsys, monkeypatch, tmp_path):
+    """``run_cli(module, *argv)``: a CLI's ``main(argv)`` in this process, from ``tmp_path`` (the current folder, as a
+    user's shell), as (exit status, stdout, stderr); an argparse error's ``SystemExit`` gives its status."""
+    import importlib
+
+    monkeypatch.chdir(tmp_path)
+
+    def run(module: str, *argv: str) -> tuple[int, str, str]:
+        main = importlib.import_module(module).main
+        try:
+            code = main(list(argv))
+        except SystemExit as exit_:
+            code = exit_.code if isinstance(exit_.code, int) else 1
+        out, err = capsys.readouterr()
+        return code, out, err
+
+    return run

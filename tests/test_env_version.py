@@ -45,11 +45,10 @@ def test_retired_id_refused_by_gymnasium_make():
         gymnasium.make("METS-v0")
 
 
-@pytest.mark.slow
-def test_retired_id_refused_by_enjoy(tmp_path):
-    proc = _run("sb3_mets.enjoy", "--env", "METS-v0", "--algo", "lawnmower", "--episodes", "1", cwd=tmp_path)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert "--env 'METS-v0' is retired" in proc.stderr and "use 'METS-v1' instead" in proc.stderr
+def test_retired_id_refused_by_enjoy(run_cli):
+    code, _, err = run_cli("sb3_mets.enjoy", "--env", "METS-v0", "--algo", "lawnmower", "--episodes", "1")
+    assert code == 2 and "Traceback" not in err
+    assert "--env 'METS-v0' is retired" in err and "use 'METS-v1' instead" in err
 
 
 @pytest.mark.parametrize("tool", ["evaluate", "export"])
@@ -129,13 +128,12 @@ def test_a_model_of_metsv0_refuses_to_load(models, name):
         MAPPO.load(buffer)
 
 
-@pytest.mark.slow
-def test_enjoy_evaluate_export_refuse_a_metsv0_model(models, tmp_path, capsys):
+def test_enjoy_evaluate_export_refuse_a_metsv0_model(models, tmp_path, capsys, run_cli):
     from sb3_mets import evaluate, export
 
-    proc = _run("sb3_mets.enjoy", "--algo", "mappo", "--model", str(models / "v0.zip"), "--episodes", "1", cwd=tmp_path)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert "trained on METS-v0, whose rules were retired" in proc.stderr and "not a readable" not in proc.stderr
+    code, _, err = run_cli("sb3_mets.enjoy", "--algo", "mappo", "--model", str(models / "v0.zip"), "--episodes", "1")
+    assert code == 2 and "Traceback" not in err
+    assert "trained on METS-v0, whose rules were retired" in err and "not a readable" not in err
     for main in (evaluate.main, export.main):
         assert main(["--algo", "mappo", "--model", str(models / "no_record.zip"), "--out", str(tmp_path / "x")]) == 2
         err = capsys.readouterr().err
@@ -143,11 +141,10 @@ def test_enjoy_evaluate_export_refuse_a_metsv0_model(models, tmp_path, capsys):
     assert not list(tmp_path.glob("x*"))
 
 
-@pytest.mark.slow
-def test_train_refuses_to_continue_a_metsv0_model(models, tmp_path):
-    proc = _run("sb3_mets.train", "--algo", "mappo", "-i", str(models / "v0.zip"), "-f", "logs", "-n", "60", cwd=tmp_path)
-    assert proc.returncode == 2 and "Traceback" not in proc.stderr
-    assert "trained on METS-v0, whose rules were retired" in proc.stderr
+def test_train_refuses_to_continue_a_metsv0_model(models, tmp_path, run_cli):
+    code, _, err = run_cli("sb3_mets.train", "--algo", "mappo", "-i", str(models / "v0.zip"), "-f", "logs", "-n", "60")
+    assert code == 2 and "Traceback" not in err
+    assert "trained on METS-v0, whose rules were retired" in err
     assert not (tmp_path / "logs" / "mappo").exists()  # no empty run nor algorithm folder left
 
 

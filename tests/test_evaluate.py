@@ -55,57 +55,53 @@ def tiny_model(tmp_path_factory):
     return folder / "tiny.zip"
 
 
-@pytest.mark.slow
-def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path):
+def test_evaluate_a_saved_model_is_deterministic(tiny_model, tmp_path, run_cli):
     args = ["--algo", "mappo", "--model", str(tiny_model), "--episodes", "3", "--seed", "7"]
-    a = _evaluate(*args, "--out", "a/run", cwd=tmp_path)
-    assert a.returncode == 0, a.stderr
-    assert "coverage_rate" in a.stdout and "first_searches" in a.stdout
+    code, out, err = run_cli("sb3_mets.evaluate", *args, "--out", "a/run")
+    assert code == 0, err
+    assert "coverage_rate" in out and "first_searches" in out
     rows, data = _check_files(tmp_path / "a" / "run", 3, 7)
     assert data["env_kwargs"]["max_steps"] == 20 and data["deterministic"] is True  # the model's scenario
-    assert _evaluate(*args, "--out", "b/run", cwd=tmp_path).returncode == 0
+    assert run_cli("sb3_mets.evaluate", *args, "--out", "b/run")[0] == 0
     with open(tmp_path / "a" / "run_episodes.csv") as fa, open(tmp_path / "b" / "run_episodes.csv") as fb:
         assert fa.read() == fb.read()
     # the scenario can be changed for a generalization test
-    c = _evaluate(*args, "--env-kwargs", "max_steps:30", "n_targets:5", cwd=tmp_path)
-    assert c.returncode == 0, c.stderr
+    code, _, err = run_cli("sb3_mets.evaluate", *args, "--env-kwargs", "max_steps:30", "n_targets:5")
+    assert code == 0, err
     prefix = tmp_path / "evaluation" / f"mappo_{tiny_model.parent.name}_seed7_max_steps30_n_targets5"
     _, data = _check_files(prefix, 3, 7)
     assert not list(tiny_model.parent.glob("evaluation*"))  # nothing written beside the model
     assert data["summary"]["length"]["mean"] == 30 and data["env_kwargs"]["n_targets"] == 5
 
 
-@pytest.mark.slow
-def test_evaluate_with_the_collision_breakdown_gives_the_same_episodes(tiny_model, tmp_path):
+def test_evaluate_with_the_collision_breakdown_gives_the_same_episodes(tiny_model, tmp_path, run_cli):
     """``--collisions`` flies the episodes once, through the PettingZoo env: the metrics are those of the plain
     evaluation (the batched VecEnv's), and the breakdown's total is their collisions."""
     args = ["--algo", "mappo", "--model", str(tiny_model), "--episodes", "3", "--seed", "7"]
-    plain = _evaluate(*args, "--out", "plain/run", cwd=tmp_path)
-    split = _evaluate(*args, "--out", "split/run", "--collisions", cwd=tmp_path)
-    assert plain.returncode == 0 and split.returncode == 0, plain.stderr + split.stderr
-    assert "collisions per episode, by kind: collisions" in split.stdout
+    plain = run_cli("sb3_mets.evaluate", *args, "--out", "plain/run")
+    split = run_cli("sb3_mets.evaluate", *args, "--out", "split/run", "--collisions")
+    assert plain[0] == 0 and split[0] == 0, plain[2] + split[2]
+    assert "collisions per episode, by kind: collisions" in split[1]
     with open(tmp_path / "plain" / "run_episodes.csv") as fa, open(tmp_path / "split" / "run_episodes.csv") as fb:
         assert fa.read() == fb.read()
     _, data = _check_files(tmp_path / "split" / "run", 3, 7)
     assert data["collision_breakdown"]["collisions"] == pytest.approx(data["summary"]["collisions"]["mean"])
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("planner", ["random", "lawnmower", "greedy_entropy"])
-def test_evaluate_planners(planner, tmp_path):
-    proc = _evaluate("--algo", planner, "--episodes", "2", "--seed", "3", cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
+def test_evaluate_planners(planner, tmp_path, run_cli):
+    code, _, err = run_cli("sb3_mets.evaluate", "--algo", planner, "--episodes", "2", "--seed", "3")
+    assert code == 0, err
     _check_files(tmp_path / "evaluation" / f"{planner}_seed3", 2, 3)
 
 
-@pytest.mark.slow
-def test_evaluate_bad_input(tmp_path):
-    proc = _evaluate("--algo", "mappo", "--model", "missing.zip", cwd=tmp_path)
-    assert proc.returncode == 2 and "No model file 'missing.zip'" in proc.stderr and "Traceback" not in proc.stderr
-    proc = _evaluate("--algo", "lawnmower", "--env-kwargs", "n_uavs:0", cwd=tmp_path)
-    assert proc.returncode == 2 and "n_uavs" in proc.stderr and "Traceback" not in proc.stderr
-    proc = _evaluate("--algo", "nope", cwd=tmp_path)
-    assert proc.returncode == 2 and "allowed" in proc.stderr
+def test_evaluate_bad_input(run_cli):
+    code, _, err = run_cli("sb3_mets.evaluate", "--algo", "mappo", "--model", "missing.zip")
+    assert code == 2 and "No model file 'missing.zip'" in err and "Traceback" not in err
+    code, _, err = run_cli("sb3_mets.evaluate", "--algo", "lawnmower", "--env-kwargs", "n_uavs:0")
+    assert code == 2 and "n_uavs" in err and "Traceback" not in err
+    code, _, err = run_cli("sb3_mets.evaluate", "--algo", "nope")
+    assert code == 2 and "allowed" in err
 
 
 def test_fly_seeds_episode_i_with_seed_plus_i_whatever_the_batch():

@@ -213,15 +213,9 @@ def test_a_stopped_protocol_resumes_its_trainings(tmp_path):
     assert done["seconds"] == pytest.approx(sum(a["seconds"] for a in attempts))
 
 
-@pytest.mark.slow
-def test_bad_arguments(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "sb3_mets.experiments", "paper", "--algos", "dqn", "--out", str(tmp_path)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2 and "unknown algorithm(s) ['dqn']" in proc.stderr and "Traceback" not in proc.stderr
+def test_bad_arguments(run_cli):
+    code, _, err = run_cli("sb3_mets.experiments.__main__", "paper", "--algos", "dqn", "--out", ".")
+    assert code == 2 and "unknown algorithm(s) ['dqn']" in err and "Traceback" not in err
 
 
 @pytest.mark.xdist_group("test_experiments_stop")

@@ -262,13 +262,6 @@ def test_two_workers_share_one_postgresql_study(postgres, tmp_path):
     _check_shared_study(optuna.load_study(study_name="pg", storage=postgres), 3)
 
 
-@pytest.mark.slow
-def test_bad_optimize_metric(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "sb3_mets.train", "--algo", "mappo", "-optimize", "--optimize-metric", "speed"],
-        cwd=tmp_path,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert proc.returncode == 2 and "--optimize-metric 'speed' is invalid" in proc.stderr
+def test_bad_optimize_metric(run_cli):
+    code, _, err = run_cli("sb3_mets.train", "--algo", "mappo", "-optimize", "--optimize-metric", "speed")
+    assert code == 2 and "--optimize-metric 'speed' is invalid" in err

@@ -102,11 +102,9 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
     assert len((run / "monitor.csv").read_text().splitlines()) > monitor_before
 
 
-@pytest.mark.slow
-def test_resume_of_a_folder_that_is_not_a_run(tmp_path):
-    proc = _train("--resume", "nowhere", cwd=tmp_path)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2 and "--resume 'nowhere': no args.yml" in err and "Traceback" not in err
+def test_resume_of_a_folder_that_is_not_a_run(run_cli):
+    code, _, err = run_cli("sb3_mets.train", "--resume", "nowhere")
+    assert code == 2 and "--resume 'nowhere': no args.yml" in err and "Traceback" not in err
 
 
 def test_atomic_writes_keep_the_previous_file(tmp_path):
@@ -166,12 +164,10 @@ def test_a_crash_while_saving_a_model_keeps_the_old_one(tmp_path, monkeypatch):
     IQL.load(tmp_path / "m.zip")  # still a readable model
 
 
-@pytest.mark.slow
-def test_an_unwritable_log_folder_stops_before_training(tmp_path):
+def test_an_unwritable_log_folder_stops_before_training(run_cli, tmp_path):
     (tmp_path / "a_file").write_text("x")
-    proc = _train("--algo", "mappo", "-n", "600", "-f", "a_file/logs", *TINY_MAPPO, cwd=tmp_path)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 2 and "cannot write to the log folder 'a_file/logs'" in err and "Traceback" not in err
+    code, _, err = run_cli("sb3_mets.train", "--algo", "mappo", "-n", "600", "-f", "a_file/logs", *TINY_MAPPO)
+    assert code == 2 and "cannot write to the log folder 'a_file/logs'" in err and "Traceback" not in err
 
 
 def test_a_full_disk_is_a_clear_error(tmp_path, monkeypatch):

@@ -18,13 +18,12 @@ def _run(*args, cwd=None):
     return subprocess.run([sys.executable, "-m", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
 
 
-@pytest.mark.slow
-def test_demo_prints_metrics_and_writes_picture(tmp_path):
+def test_demo_prints_metrics_and_writes_picture(run_cli, tmp_path):
     out = tmp_path / "demo"
-    proc = _run("sb3_mets.demo", "--episodes", "2", "--seed", "3", "--out", str(out))
-    assert proc.returncode == 0, proc.stderr
+    code, stdout, err = run_cli("sb3_mets.demo", "--episodes", "2", "--seed", "3", "--out", str(out))
+    assert code == 0, err
     for key in METRIC_KEYS:
-        assert key in proc.stdout
+        assert key in stdout
     import matplotlib.image
 
     img = matplotlib.image.imread(out / "final_state.png")
@@ -45,13 +44,11 @@ def test_demo_is_reproducible_and_planner_beats_random(tmp_path):
     assert np.mean([m["collisions"] for m in a]) < np.mean([m["collisions"] for m in r])
 
 
-@pytest.mark.slow
-def test_demo_bad_scenario_value_is_a_clear_error(tmp_path):
-    proc = _run("sb3_mets.demo", "--episodes", "1", "--out", str(tmp_path), "--env-kwargs", "sensor_p:1.5")
-    assert proc.returncode == 2
-    assert "sensor_p=1.5 is invalid" in proc.stderr and "Traceback" not in proc.stderr
-    proc = _run("sb3_mets.demo", "--episodes", "1", "--out", str(tmp_path), "--env-kwargs", "n_uavs")
-    assert proc.returncode == 2 and "key:value" in proc.stderr
+def test_demo_bad_scenario_value_is_a_clear_error(run_cli):
+    code, _, err = run_cli("sb3_mets.demo", "--episodes", "1", "--out", ".", "--env-kwargs", "sensor_p:1.5")
+    assert code == 2 and "sensor_p=1.5 is invalid" in err and "Traceback" not in err
+    code, _, err = run_cli("sb3_mets.demo", "--episodes", "1", "--out", ".", "--env-kwargs", "n_uavs")
+    assert code == 2 and "key:value" in err
 
 
 @pytest.mark.slow
@@ -116,10 +113,9 @@ def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatc
     assert hp["critic_epochs"] == 2 and hp["n_envs"] == 4 and hp["n_epochs"] == 5 and "n_timesteps" not in hp
 
 
-@pytest.mark.slow
-def test_benchmark_rejects_unknown_algo():
-    proc = _run("sb3_mets.benchmark", "train", "--algo", "dqn")
-    assert proc.returncode == 2 and "--algo 'dqn' is unknown" in proc.stderr
+def test_benchmark_rejects_unknown_algo(run_cli):
+    code, _, err = run_cli("sb3_mets.benchmark", "train", "--algo", "dqn")
+    assert code == 2 and "--algo 'dqn' is unknown" in err
 
 
 def test_lawnmower_paths_cover_the_map_and_it_flies_them():

@@ -177,15 +177,14 @@ def test_params_env_kwargs_update_the_configs_as_env_kwargs_do(tmp_path):
     assert scenario["gcla"] is True and scenario["agent_id"] is True  # the zoo config's, kept
 
 
-@pytest.mark.slow
-def test_enjoy_bad_model_and_planner(tmp_path):
-    proc = _run("sb3_mets.enjoy", "--algo", "mappo", "--model", "missing.zip", cwd=tmp_path)
-    assert proc.returncode == 2 and "No model file" in proc.stderr
+def test_enjoy_bad_model_and_planner(run_cli, tmp_path):
+    code, _, err = run_cli("sb3_mets.enjoy", "--algo", "mappo", "--model", "missing.zip")
+    assert code == 2 and "No model file" in err
     (tmp_path / "broken.zip").write_bytes(b"not a zip")
-    proc = _run("sb3_mets.enjoy", "--algo", "mappo", "--model", "broken.zip", cwd=tmp_path)
-    assert proc.returncode == 2 and "not a readable mappo model" in proc.stderr and "Traceback" not in proc.stderr
-    proc = _run("sb3_mets.enjoy", "--algo", "greedy_entropy", "--episodes", "1", "--no-render", cwd=tmp_path)
-    assert proc.returncode == 0 and "coverage_rate" in proc.stdout
+    code, _, err = run_cli("sb3_mets.enjoy", "--algo", "mappo", "--model", "broken.zip")
+    assert code == 2 and "not a readable mappo model" in err and "Traceback" not in err
+    code, out, _ = run_cli("sb3_mets.enjoy", "--algo", "greedy_entropy", "--episodes", "1", "--no-render")
+    assert code == 0 and "coverage_rate" in out
 
 
 @pytest.mark.slow
