@@ -78,7 +78,7 @@ def _state(env):
     c = env.core
     return [
         a.copy()
-        for a in (c.tepm.belief, c.uav_xy, c.targets.xy, c.targets.state, c.scanned, c.obstacles.known, c.t, c.ep_reward)
+        for a in (c.tepm.belief, c.uav_xy, c.targets.xy, c.targets.state, c.scanned, c.obstacles.known, c.t, c.tally.reward)
     ] + [c.draws.generators[0].bit_generator.state["state"]["state"]]
 
 

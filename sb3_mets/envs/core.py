@@ -24,6 +24,7 @@ from sb3_mets.envs.draws import StepDraws
 from sb3_mets.envs.geometry import ACTION_DELTAS, ACTION_NAMES, ESCAPE_DELTAS, GridGeometry, zone_matrix
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
+from sb3_mets.envs.tally import EpisodeTally
 from sb3_mets.envs.targets import ESCAPING, STATIONARY, EscapeTargets
 from sb3_mets.envs.tepm import TEPM
 
@@ -106,11 +107,7 @@ class METSCore:
         self.uav_xy = np.zeros((B, U, 2), dtype=np.int64)
         self.t = np.zeros(B, dtype=np.int64)
         self.total_entropy = np.zeros(B)  # Σ H(b) at the end of the last step
-        self.ep_reward = np.zeros(B)
-        self.ep_collisions = np.zeros(B, dtype=np.int64)
-        self.ep_first = np.zeros(B, dtype=np.int64)
-        self.ep_again = np.zeros(B, dtype=np.int64)
-        self.ep_false = np.zeros(B, dtype=np.int64)
+        self.tally = EpisodeTally(B)  # the episode metrics' counters
         # the last step's events, per copy (infos and tests)
         self.step_first = np.zeros(B, dtype=np.int64)
         self.step_again = np.zeros(B, dtype=np.int64)
@@ -159,8 +156,7 @@ class METSCore:
         self.tepm.reset(idx)
         self.t[idx] = 0
         self.total_entropy[idx] = self.tepm.total_entropy()[idx]
-        for arr in (self.ep_reward, self.ep_collisions, self.ep_first, self.ep_again, self.ep_false):
-            arr[idx] = 0
+        self.tally.reset(idx)
 
     def place(self, i: int, *, obstacles=None, targets=None, uavs=None) -> None:
         """Lay out copy ``i`` by hand (for crafted scenarios, tests and tools), after :meth:`reset`.
@@ -202,13 +198,16 @@ class METSCore:
         collisions = self._move(a)
         ascended = self._local_ascent()
         scanned = self._scan(draws[:, : U * D])
-        n_first, n_again, n_false = self._events(scanned, ascended)
-        self._targets_react(draws[:, U * D : U * D + T], draws[:, U * D + T :])
+        n_first, n_again, n_false, n_before = self._events(scanned, ascended)
+        escapes = self._targets_react(draws[:, U * D : U * D + T], draws[:, U * D + T :])
         reward = self._reward(n_first, n_again, collisions)
         self.step_first, self.step_again, self.step_false, self.step_collisions = n_first, n_again, n_false, collisions
-        self.ep_first += n_first
-        self.ep_again += n_again
-        self.ep_false += n_false
+        tally = self.tally
+        tally.first += n_first
+        tally.again += n_again
+        tally.false_alarms += n_false
+        tally.first_before_escape += n_before
+        tally.escapes += escapes
         return reward, self.t >= self.config.max_steps
 
     def _move(self, actions: np.ndarray) -> np.ndarray:
@@ -248,17 +247,17 @@ class METSCore:
             self.tepm.mark_obstacles(rows, found)
         return self.tepm.scan(self.uav_cell, scan_draws, self.targets.report_prob)
 
-    def _events(self, scanned: np.ndarray, ascended: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _events(self, scanned: np.ndarray, ascended: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """Phase 4 (Eq. 11): target j is first searched the first time its cell, scanned this step, has b > ε;
         searched again, once per escape, when an escape has moved it off its last searched cell. A false
         alarm is a cell without a target whose b rose above ε this step (counted, not rewarded).
-        Returns per copy (first searches, searches again, false alarms)."""
+        Returns per copy (first searches, searches again, false alarms, first searches before any escape)."""
         eps, tg = self.config.confirm_threshold, self.targets
         at = tg.cell + self._row_start
         seen = self.tepm.scanned_this_step(at) & (self.tepm.flat[at] > eps)
-        n_first, n_again = tg.record_searches(seen, self.t) if seen.any() else (self._zeros, self._zeros)
+        n_first, n_again, n_before = tg.record_searches(seen, self.t) if seen.any() else (self._zeros,) * 3
         changed = scanned if ascended is None else np.concatenate([scanned, ascended])
-        return n_first, n_again, self._false_alarms(changed)
+        return n_first, n_again, self._false_alarms(changed), n_before
 
     def _false_alarms(self, changed: np.ndarray) -> np.ndarray:
         """Per copy: cells without a target among the flat ``changed`` whose b is above ε now and was not."""
@@ -269,12 +268,12 @@ class METSCore:
         risen = risen[(self.targets.at.reshape(-1)[risen] < 0) & (risen % (C + 1) != C)]
         return np.bincount(np.unique(risen) // (C + 1), minlength=self.n_copies)
 
-    def _targets_react(self, flee_draws: np.ndarray, direction_draws: np.ndarray) -> None:
+    def _targets_react(self, flee_draws: np.ndarray, direction_draws: np.ndarray) -> np.ndarray:
         """Phase 5: alerted stationary targets start one escape; escaping targets move on (see
-        :meth:`EscapeTargets.react`)."""
-        if self.n_targets:
-            near = self.geometry.alert_disc[self.uav_cell]
-            self.targets.react(near, flee_draws, direction_draws)
+        :meth:`EscapeTargets.react`). Returns per copy the escapes whose target made its first move."""
+        if not self.n_targets:
+            return self._zeros
+        return self.targets.react(self.geometry.alert_disc[self.uav_cell], flee_draws, direction_draws)
 
     def _reward(self, n_first: np.ndarray, n_again: np.ndarray, collisions: np.ndarray) -> np.ndarray:
         """Phase 6, Eq. 10, shared by the UAVs: R = ω1·J_T + ω2·J_E + ω3·J_C with J_T = r_t1·first + r_t2·again,
@@ -287,8 +286,8 @@ class METSCore:
         w1_r1, w1_r2, w2, w3_rc = self._reward_coef
         reward = w1_r1 * n_first + w1_r2 * n_again + w2 * info_gain + w3_rc * n_coll
         self.step_info_gain = info_gain
-        self.ep_reward += reward
-        self.ep_collisions += n_coll
+        self.tally.reward += reward
+        self.tally.collisions += n_coll
         return reward
 
     # ---------------------------------------------- observations (docs/environment.md, "Observation and state")
@@ -369,13 +368,13 @@ class METSCore:
         columns = [
             a[idx].tolist()
             for a in (
-                self.ep_reward,
-                self.ep_collisions,
-                self.ep_first,
-                self.ep_again,
-                self.targets.escaped,
-                self.targets.first_before_escape,
-                self.ep_false,
+                self.tally.reward,
+                self.tally.collisions,
+                self.tally.first,
+                self.tally.again,
+                self.tally.escapes,
+                self.tally.first_before_escape,
+                self.tally.false_alarms,
                 self.t,
             )
         ]

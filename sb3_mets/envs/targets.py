@@ -20,9 +20,9 @@ class EscapeTargets:
     ``attempts_left``, ``moving`` (it flees rather than stays put), ``direction``. Searches: ``found`` (first
     searched), ``first_search_step``/``first_search_cell``, ``last_search_cell``, ``awaiting_research`` (an
     escape moved it off its last searched cell and it has not been searched again since) and ``can_arm`` (its
-    present escape has not yet armed a search again: one per escape). ``escaped`` counts per copy the escapes
-    in which a target moved, ``first_before_escape`` the first searches of targets that had not yet started an
-    escape. ``report_prob`` (n_copies, cells + 1): P(a scan reports "target") per cell.
+    present escape has not yet armed a search again: one per escape). :meth:`record_searches` and :meth:`react`
+    return the step's searches and escapes; the episode's counts are the core's (``EpisodeTally``).
+    ``report_prob`` (n_copies, cells + 1): P(a scan reports "target") per cell.
     """
 
     def __init__(self, config, geometry: GridGeometry, n_copies: int, true_obstacles: np.ndarray) -> None:
@@ -44,8 +44,6 @@ class EscapeTargets:
         self.awaiting_research = np.zeros((B, T), dtype=bool)
         self.can_arm = np.zeros((B, T), dtype=bool)
         self._moved = np.zeros((B, T), dtype=bool)  # has moved in its present escape
-        self.escaped = np.zeros(B, dtype=np.int64)
-        self.first_before_escape = np.zeros(B, dtype=np.int64)  # first searches of targets yet to start an escape
         # the payload (docs/environment.md, "One step", phase 3): truthful scans, or with sensor_noise right
         # with probability p; over an escaping target a report of "target" with escape_detect_prob (its false
         # information)
@@ -90,28 +88,28 @@ class EscapeTargets:
         self.awaiting_research[idx] = False
         self.can_arm[idx] = False
         self._moved[idx] = False
-        self.escaped[idx] = 0
-        self.first_before_escape[idx] = 0
         self.refresh_reports(idx)
 
     # ------------------------------------------------------------------ searches (docs/environment.md, "One step", phase 4)
-    def record_searches(self, seen: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def record_searches(self, seen: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Targets ``seen`` (scanned this step with b > ε at their cell) are first searched, or searched again
-        when an escape has moved them off their last searched cell since. Returns per copy (first, again)."""
+        when an escape has moved them off their last searched cell since. Returns per copy (first, again, first
+        searches of targets that had not yet started an escape)."""
         first = seen & ~self.found
         again = seen & self.found & self.awaiting_research
-        self.first_before_escape += (first & (self.attempts_left == self.config.escape_attempts)).sum(axis=1)
+        before = (first & (self.attempts_left == self.config.escape_attempts)).sum(axis=1)
         self.found |= first
         self.first_search_step[first] = np.broadcast_to(t[:, None], first.shape)[first]
         self.first_search_cell[first] = self.cell[first]
         hit = first | again
         self.last_search_cell[hit] = self.cell[hit]
         self.awaiting_research &= ~hit
-        return first.sum(axis=1), again.sum(axis=1)
+        return first.sum(axis=1), again.sum(axis=1), before
 
     # ------------------------------------------------------------------ escapes (docs/environment.md, "One step", phase 5)
-    def react(self, near_uav_cells: np.ndarray, flee_draws: np.ndarray, direction_draws: np.ndarray) -> None:
-        """Alerted stationary targets start an escape; escaping targets move on.
+    def react(self, near_uav_cells: np.ndarray, flee_draws: np.ndarray, direction_draws: np.ndarray) -> np.ndarray:
+        """Alerted stationary targets start an escape; escaping targets move on. Returns per copy the escapes whose
+        target made its first move this step.
 
         :param near_uav_cells: (n_copies, n_uavs, A) flat cells within ``target_alert_radius`` of each UAV
         :param flee_draws: (n_copies, n_targets) uniforms: a starting target flees when below P_c
@@ -133,13 +131,14 @@ class EscapeTargets:
             self.direction[sb, sj] = ESCAPE_DELTAS[np.minimum((direction_draws[sb, sj] * 8).astype(np.intp), 7)]
             self.can_arm[sb, sj] = True
             self._moved[sb, sj] = False
+        escapes = np.zeros(self.n_copies, dtype=np.int64)
         escaping = self.state == ESCAPING
         if not escaping.any():
-            return
+            return escapes
         old_cells = self.cell.copy()
         movers = escaping & self.moving & (self.escape_left > 0)
         if movers.any():
-            self._move(movers)
+            self._move(movers, escapes)
         self.escape_left -= escaping & (self.escape_left > 0)
         self.state[escaping & (self.escape_left == 0)] = STATIONARY
         # what a scan reports follows the targets (old cells first: a target may move into one)
@@ -147,6 +146,7 @@ class EscapeTargets:
         self._report_flat[self.cell + self._row_start] = np.where(
             self.state == ESCAPING, cfg.escape_detect_prob, self._report[1]
         )
+        return escapes
 
     def refresh_reports(self, idx: np.ndarray) -> None:
         """``report_prob`` of copies ``idx`` from the targets' cells and states (after a hand-made change)."""
@@ -156,9 +156,10 @@ class EscapeTargets:
             self.state[idx] == ESCAPING, self.config.escape_detect_prob, self._report[1]
         )
 
-    def _move(self, movers: np.ndarray) -> None:
+    def _move(self, movers: np.ndarray, escapes: np.ndarray) -> None:
         """Move the ``movers`` one cell along their escape direction, one target at a time in index order: a
-        move into the border, an obstacle or another target ends that escape.
+        move into the border, an obstacle or another target ends that escape. ``escapes`` (per copy) counts the
+        escapes whose target moves for the first time.
 
         The order matters only where movers interact (one moving into a cell another leaves or enters).
         Those few are moved one at a time; every other mover is moved in one batched step, which gives the
@@ -189,7 +190,7 @@ class EscapeTargets:
         fb, fj, fnew = mb[free], mj[free], new[free]
         simple = ~interacts
         if simple.any():
-            self._apply_moves(fb[simple], fj[simple], fnew[simple], fgoal[simple] - fb[simple] * stride)
+            self._apply_moves(fb[simple], fj[simple], fnew[simple], fgoal[simple] - fb[simple] * stride, escapes)
         if interacts.any():  # the interacting few, in target order
             ib, ij, inew, igoal = fb[interacts], fj[interacts], fnew[interacts], fgoal[interacts]
             for j in np.unique(ij):
@@ -199,16 +200,16 @@ class EscapeTargets:
                 self.escape_left[b[stop], j] = 0
                 go = ~stop
                 if go.any():
-                    self._apply_moves(b[go], np.full(int(go.sum()), j), inew[sel][go], cells[go])
+                    self._apply_moves(b[go], np.full(int(go.sum()), j), inew[sel][go], cells[go], escapes)
 
-    def _apply_moves(self, b: np.ndarray, j: np.ndarray, xy: np.ndarray, cells: np.ndarray) -> None:
+    def _apply_moves(self, b: np.ndarray, j: np.ndarray, xy: np.ndarray, cells: np.ndarray, escapes: np.ndarray) -> None:
         self.at[b, self.cell[b, j]] = -1
         self.xy[b, j] = xy
         self.cell[b, j] = cells
         self.at[b, cells] = j
         first_move = ~self._moved[b, j]
         self._moved[b, j] = True
-        np.add.at(self.escaped, b[first_move], 1)
+        np.add.at(escapes, b[first_move], 1)
         # an escape that moves a searched target off its last searched cell arms one search again
         arm = self.found[b, j] & self.can_arm[b, j] & (cells != self.last_search_cell[b, j])
         self.awaiting_research[b[arm], j[arm]] = True
