@@ -1,0 +1,46 @@
+!!python/object/apply:collections.OrderedDict
+- - - batch_size
+    - 1200
+  - - chunk_length
+    - 10
+  - - clip_range
+    - 0.2
+  - - clip_range_vf
+    - 0.2
+  - - critic_epochs
+    - 2
+  - - critic_learning_rate
+    - 0.0005
+  - - ent_coef
+    - 0.01
+  - - env_kwargs
+    - agent_id: true
+      ascent_steps: 4
+      gcla: true
+      obs_type: dict
+  - - gae_lambda
+    - 0.95
+  - - gamma
+    - 0.99
+  - - huber_delta
+    - 10.0
+  - - learning_rate
+    - 0.0005
+  - - mask_known_obstacles
+    - true
+  - - max_grad_norm
+    - 10.0
+  - - n_envs
+    - 8
+  - - n_epochs
+    - 5
+  - - n_steps
+    - 200
+  - - n_timesteps
+    - 6000000.0
+  - - policy
+    - MAPPOPolicy
+  - - policy_kwargs
+    - dict(net_arch=[64, 64])
+  - - vf_coef
+    - 1.0
