@@ -5,6 +5,7 @@
     actor = OnnxActor("actor.onnx")            # reads actor.json beside it (written by sb3_mets.export)
     action = actor.act(observation)             # one UAV's flat observation (obs_size,) -> a move 0..8
     actions, _ = actor.predict(batch)           # SB3's signature, (n, obs_size) -> (n,)
+    action = actor.act(observation, action_mask=mask)  # an actor trained with the masks: the moves allowed
     env = actor.make_env(64, seed=1000)         # the simulated env the actor reads (actor.json's scenario)
 
 The ``.onnx`` file holds only the network's graph and weights; unlike an SB3 ``.zip`` it runs no code
@@ -53,6 +54,9 @@ class OnnxActor:
         self.obs_size = int(self.layout["input"]["shape"][1])
         self.n_actions = int(self.layout["output"]["n_actions"])
         self.output_kind = self.layout["output"]["kind"]
+        #: trained with the known-obstacle action masks (``ippo_masked``, ``mask_known_obstacles``): its decisions
+        #: are to be taken over the allowed moves, given as ``action_masks`` (the env's ``action_masks()``)
+        self.trained_with_action_masks = bool(self.layout.get("trained_with_action_masks", False))
         self._rng = np.random.default_rng(0)
 
     def scores(self, obs: np.ndarray) -> np.ndarray:
@@ -64,13 +68,18 @@ class OnnxActor:
             raise ValueError("observation holds NaN or infinite values; allowed: finite values in [-1, 1].")
         return self.session.run(None, {self.input_name: obs})[0]
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True, action_masks=None):
         """SB3's ``predict``: one UAV's observation (obs_size,) or a batch (n, obs_size), or a Dict observation
-        with ``"obs"``. Deterministic: the best move; otherwise (logits only) a sample from the softmax."""
+        with ``"obs"``. Deterministic: the best move; otherwise (logits only) a sample from the softmax.
+        ``action_masks`` (n_actions,) or (n, n_actions), True where a move is allowed: the choice is among those
+        (as sb3-contrib's ``MaskablePPO.predict``)."""
         obs = observation["obs"] if isinstance(observation, dict) else observation
         obs = np.asarray(obs, dtype=np.float32)
         single = obs.ndim == 1
         scores = self.scores(obs[None] if single else obs)
+        if action_masks is not None:
+            allowed = np.asarray(action_masks, dtype=bool).reshape(scores.shape)
+            scores = np.where(allowed, scores, -np.inf)
         if deterministic or self.output_kind != "logits":
             actions = scores.argmax(axis=-1)
         else:
@@ -104,9 +113,10 @@ class OnnxActor:
             raise ValueError(message.replace("the model", "the actor"))
         return METSBatchEnv(n_copies, seed=seed, render_mode=render_mode, config=METSConfig.from_kwargs(**kwargs))
 
-    def act(self, observation) -> int:
-        """One UAV's move (0..8) from its flat observation."""
-        return int(self.predict(np.asarray(observation).reshape(-1))[0])
+    def act(self, observation, action_mask=None) -> int:
+        """One UAV's move (0..8) from its flat observation; ``action_mask`` (9,): the moves allowed (an actor
+        trained with the masks: the moves that do not end within ``d_safe`` of an obstacle the UAV knows)."""
+        return int(self.predict(np.asarray(observation).reshape(-1), action_masks=action_mask)[0])
 
     def seed(self, seed: int) -> None:
         """Seed the sampling of stochastic predictions."""

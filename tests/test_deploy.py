@@ -48,6 +48,25 @@ def test_onnx_actor_gives_the_models_actions(algo, tmp_path):
         actor.predict(np.full_like(obs[:2], np.nan))
 
 
+def test_a_masked_actor_chooses_among_the_allowed_moves_as_the_model_does(tmp_path):
+    from sb3_mets.deploy import OnnxActor
+
+    venv = make_vec_env(2, seed=0, max_steps=12, agent_id=True, **ALGO_ENV_KWARGS["stee_mappo_masked"])
+    model = ALGOS["stee_mappo_masked"]("MAPPOPolicy", venv, n_steps=10, batch_size=60, n_epochs=1, seed=0).learn(60)
+    env_kwargs = dict(model.env_config)
+    onnx_path, _ = export_actor(model, str(tmp_path / "actor.onnx"), "stee_mappo_masked", env_kwargs)
+    actor = OnnxActor(onnx_path)
+    assert actor.trained_with_action_masks
+    obs = sample_observations(env_kwargs, 500, seed=4)
+    masks = np.random.default_rng(1).random((len(obs), 9)) < 0.4
+    masks[:, 8] = True  # "stay" is always allowed
+    actions = actor.predict(obs, action_masks=masks)[0]
+    assert masks[np.arange(len(obs)), actions].all()
+    assert np.array_equal(actions, model.predict(obs, deterministic=True, action_masks=masks)[0])
+    only_stay = np.eye(9, dtype=bool)[8]
+    assert actor.act(obs[0], action_mask=only_stay) == 8
+
+
 @pytest.mark.slow
 def test_deploy_needs_neither_torch_nor_pickle(tmp_path):
     model, env_kwargs = _model("mappo")
