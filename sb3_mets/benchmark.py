@@ -1,18 +1,10 @@
-"""Benchmarks: ``python -m sb3_mets.benchmark env|train|latency|all [--json out.json]``.
+"""Benchmarks: ``python -m sb3_mets.benchmark env|train|busy|latency|soak|grid|all [--json out.json]``.
 
-``env``: agent-steps per second of random rollouts on the default METS-v1 scenario, for the PettingZoo env
-alone, the SuperSuit VecEnv (1, 16, 64 copies) and the native VecEnv (1, 16, 64, 256 copies), with the
-native VecEnv's resident memory at 256 copies (1 core).
-``train``: training agent-steps per second of ``--algo`` (default: mappo and ets_mappo) with the default
-zoo config, collection and updates together (2 cores, ``--num-threads`` torch threads: train's default).
-``busy``: ets_mappo's training agent-steps per second with the default torch threads and with torch's own
-(one per core), quiet and beside one other busy process, in one run (2 cores; asked by name).
-``grid``: wall time of 4 equal tiny trainings as tasks of a local Ray with 1 and with 2 workers (2 cores).
-``soak``: 10,000 random episodes on the native VecEnv, resident memory sampled along the way (it must stay flat).
-``latency``: decision time per UAV of a saved and loaded ETS-MAPPO actor, observation in, action out, for 3 to
-10 UAVs and growing maps (the paper's Fig. 11), one UAV deciding alone (1 core): with SB3 (``predict``) and
-with the exported ONNX actor (``sb3_mets.deploy.OnnxActor``, when onnxruntime is installed).
-Each figure is the median of ``--repeats`` timed runs, printed beside the core count and library versions.
+``env``: random rollouts' agent-steps/s of the PettingZoo env and the VecEnvs, and their memory; ``train``:
+``learn()``'s agent-steps/s of each ``--algo``; ``busy``: that beside another busy process; ``latency``: one
+UAV's decision time (Fig. 11), SB3 and ONNX; ``soak``: memory over 10,000 episodes; ``grid``: the Ray grid's
+wall time on 1 and 2 workers. Each figure is the median of ``--repeats`` runs, printed with the machine and
+library versions (docs/usage.md, "Benchmarks"; the figures: docs/PERFORMANCE.md).
 """
 
 from __future__ import annotations

@@ -5,14 +5,9 @@
         [--collisions]
     python -m sb3_mets.evaluate --algo lawnmower --episodes 20 --seed 1000
 
-Prints the mean ± std over the episodes of episode reward, coverage rate, collisions, first searches,
-searches again (Table 2), false alarms, the repeat ratio and the episode length, and writes
-``PREFIX.csv`` (one row per metric: mean, std, and the 95% half-width of the mean), ``PREFIX_episodes.csv``
-(one row per episode) and ``PREFIX.json`` (all of it, with the scenario and the model). ``PREFIX``
-defaults to ``evaluation/<algo>_<run>_seed<S>`` under the current folder for a model of run folder ``<run>``,
-``evaluation/<algo>_seed<S>`` for a planner (with the ``--env-kwargs`` appended): the model's folder is only
-read. Episode i is seeded ``seed + i`` and actions are the most
-likely ones: the same command gives the same figures.
+Episode i is seeded ``seed + i`` and the actions are the most likely: the same command gives the same figures.
+It writes ``PREFIX.csv``, ``PREFIX_episodes.csv`` and ``PREFIX.json`` under the current folder, never beside
+the model (docs/usage.md, "Flying and evaluating a model").
 """
 
 from __future__ import annotations
@@ -69,14 +64,9 @@ def main(argv: list[str] | None = None) -> int:
         else:
             results = fly(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
         prefix = args.out or default_prefix(args.algo, model_path, args.seed, args.env_kwargs)
-        meta = {
-            "algo": args.algo,
-            "model": None if model_path is None else os.path.abspath(model_path),
-            "env_kwargs": env_kwargs,
-            "episodes": args.episodes,
-            "seed": args.seed,
-            "deterministic": not args.stochastic,
-        }
+        model = None if model_path is None else os.path.abspath(model_path)
+        meta = {"algo": args.algo, "model": model, "env_kwargs": env_kwargs, "episodes": args.episodes}
+        meta.update(seed=args.seed, deterministic=not args.stochastic)
         if breakdown is not None:
             meta["collision_breakdown"] = breakdown
         paths = write_evaluation(prefix, results, meta)
@@ -89,16 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("\n".join(report_lines(results, episodes=False, ci=True)))
     if breakdown is not None:
-        from sb3_mets.runs.collisions import BREAKDOWN_KEYS, CONFIDENCE_KEYS
+        from sb3_mets.runs.collisions import breakdown_lines
 
-        print("collisions per episode, by kind: " + ", ".join(f"{k} {breakdown[k]:.2f}" for k in BREAKDOWN_KEYS))
-        if any(k in breakdown for k in CONFIDENCE_KEYS):
-            print(
-                "the policy's move probabilities: "
-                + ", ".join(f"{k} {breakdown[k]:.3f}" for k in CONFIDENCE_KEYS if k in breakdown)
-                + " (move_prob: of the move taken at an avoidable collision; unsafe_mass: on the moves the masks "
-                "forbid, per UAV-step)"
-            )
+        print("\n".join(breakdown_lines(breakdown)))
     print("wrote " + ", ".join(paths))
     return 0
 

@@ -15,21 +15,11 @@ matplotlib has no display (a non-interactive backend such as Agg) one line says 
 from __future__ import annotations
 
 import argparse
-import importlib
-import os
-import re
 import sys
 
-__all__ = ["TOOLS", "build_parser", "main", "save_figures", "zoo_function"]
+from sb3_mets.runs.zoo_plots import TOOLS, run_zoo_plot, save_figures, shows_windows, zoo_function
 
-#: the Zoo's plotting scripts: TOOL -> (module, function)
-TOOLS = {
-    "all_plots": ("rl_zoo3.plots.all_plots", "all_plots"),
-    "plot_train": ("rl_zoo3.plots.plot_train", "plot_train"),
-    "plot_from_file": ("rl_zoo3.plots.plot_from_file", "plot_from_file"),
-}
-#: matplotlib's built-in backends that draw no window
-NON_INTERACTIVE = ("agg", "cairo", "pdf", "pgf", "ps", "svg", "template")
+__all__ = ["TOOLS", "build_parser", "main", "save_figures", "zoo_function"]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -47,41 +37,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def zoo_function(tool: str):
-    """The Zoo script's function (``TOOLS[tool]``)."""
-    module, function = TOOLS[tool]
-    return getattr(importlib.import_module(module), function)
-
-
-def _shows_windows() -> bool:
-    import matplotlib
-
-    return matplotlib.get_backend().lower() not in NON_INTERACTIVE
-
-
-def save_figures(path: str) -> list[str]:
-    """Write every open figure (``path`` for a single one, else one file per figure named by its label) and close
-    them; the paths written."""
-    from matplotlib import pyplot as plt
-
-    numbers = plt.get_fignums()
-    stem, suffix = os.path.splitext(path)
-    written: list[str] = []
-    for number in numbers:
-        figure = plt.figure(number)
-        if len(numbers) == 1:
-            name = path
-        else:
-            label = re.sub(r"[^\w.-]+", "_", figure.get_label()).strip("_") or str(number)
-            name = f"{stem}_{label}{suffix}"
-            if name in written:
-                name = f"{stem}_{label}_{number}{suffix}"
-        figure.savefig(name, bbox_inches="tight")
-        written.append(name)
-    plt.close("all")
-    return written
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
@@ -89,34 +44,19 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 0
     args, zoo_argv = parser.parse_known_args(argv)
-    if args.save is not None:
-        import matplotlib
-
-        matplotlib.use("Agg", force=True)  # no window: the figures go to files
     try:
-        function = zoo_function(args.tool)
+        written = run_zoo_plot(args.tool, zoo_argv, args.save)
     except ImportError as err:
         print(f"error: {err.name} is missing; install the plots extra: pip install 'sb3_mets[plots]'.", file=sys.stderr)
         return 2
-    from matplotlib import pyplot as plt
+    for name in written:
+        print(f"wrote {name}")
+    if args.save is not None and not written:
+        print(f"sb3_mets.plots: {args.tool} drew no figure; nothing written", file=sys.stderr)
+        return 1
+    if args.save is None and not shows_windows() and "--no-display" not in zoo_argv:
+        from matplotlib import pyplot as plt
 
-    plt.close("all")  # the figures written or shown are the script's
-    argv0, show = sys.argv, plt.show
-    sys.argv = [f"rl_zoo3.plots.{args.tool}", *zoo_argv]
-    if args.save is not None:
-        plt.show = lambda *a, **k: None  # the scripts' plt.show(): the figures stay open to be saved
-    try:
-        function()
-    finally:
-        sys.argv, plt.show = argv0, show
-    if args.save is not None:
-        written = save_figures(args.save)
-        for name in written:
-            print(f"wrote {name}")
-        if not written:
-            print(f"sb3_mets.plots: {args.tool} drew no figure; nothing written", file=sys.stderr)
-            return 1
-    elif not _shows_windows() and "--no-display" not in zoo_argv:
         print(
             f"sb3_mets.plots: matplotlib's backend is {plt.get_backend().lower()} (no display): nothing shown; "
             "--save FILE.png writes the figures",

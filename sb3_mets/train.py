@@ -1,31 +1,13 @@
-"""Train an sb3_mets algorithm the RL-Zoo way.
+"""Train an sb3_mets algorithm the RL-Zoo way (docs/usage.md, "Training" and "Stopping and resuming").
 
     python -m sb3_mets.train --algo ets_mappo --env METS-v1 [-n 600000] [--seed 1] [-f logs] [-tb tb_logs]
         [--eval-freq 25000] [--eval-episodes 20] [--save-freq -1] [-i logs/.../METS-v1.zip]
         [--env-kwargs max_steps:60] [-params n_epochs:10] [-conf my.yml] [--device cpu] [-P] [--final-eval 20]
+    python -m sb3_mets.train --resume logs/ALGO/METS-v1_N
 
-Every flag of rl_zoo3's ``train`` works (the same names and defaults), but its Weights & Biases ones; budgets
-(``-n``, ``--eval-freq``, ``--save-freq``) count agent-steps, one per UAV (docs/environment.md, "Protocol").
-``--algo`` is required. Our flags: ``--vec-env native|supersuit`` picks how the VecEnv is built (native by
-default; the Zoo's dummy/subproc do not apply), ``--final-eval N`` flies the final model for N episodes after
-training (seeds 0..N-1, deterministic) and prints their metrics, ``--optimize-metric`` is what an Optuna trial
-maximizes, and ``--resume RUN_FOLDER`` continues an interrupted run (below). PyTorch runs ``--num-threads``
-threads (default 1); in a terminal a progress bar shows the time left (``-P`` forces it elsewhere).
-
-Nothing is lost on an interruption: Ctrl-C (SIGINT) or SIGTERM stops the training, saves the model (and, with
-``--save-replay-buffer``, an off-policy learner's replay) in the run folder, prints how to resume and exits with
-status 130. The command it prints, ``python -m sb3_mets.train --resume logs/ALGO/METS-v1_N`` (with the
-interpreter that ran the training), continues it in the same folder to its budget, from the saved timestep
-count (so the learning-rate and exploration schedules go on where they stopped), with the run's own
-``config.yml`` and ``args.yml``, appending to its ``progress.csv``, ``monitor.csv`` and ``evaluations.npz``.
-(The episodes in flight at the interruption are restarted, and the random streams are new ones: a resumed run
-is not bit-identical to an uninterrupted one.) Models and results are written atomically.
-A run's ``config.yml`` is also a valid ``-conf`` file: ``-conf logs/ALGO/METS-v1_N/METS-v1/config.yml`` repeats
-its hyperparameters.
-
-Runs land in ``logs/ALGO/METS-v1_N/``: the final ``METS-v1.zip``, ``best_model.zip``, ``evaluations.npz``,
-``monitor.csv``, ``progress.csv`` and ``METS-v1/config.yml``, ``args.yml``. Hyperparameters:
-``zoo_configs/ALGO.yml``.
+rl_zoo3's ``train()`` over the sb3_mets algorithms: its flags (names and defaults; not its Weights & Biases
+ones) and its log layout, budgets in agent-steps. Ours: ``--vec-env``, ``--final-eval N``, ``--optimize-metric``
+and ``--resume``. Ctrl-C or SIGTERM saves the model and prints the command that resumes it (exit status 130).
 """
 
 from __future__ import annotations

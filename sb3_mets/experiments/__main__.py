@@ -1,19 +1,11 @@
-"""Run the paper's protocol.
+"""Run the paper's protocol (docs/usage.md, "Reproducing the paper"; docs/scaling.md for Ray).
 
     python -m sb3_mets.experiments paper [--budget 6000000] [--seeds 1 2 3] [--algos ...] [--planners ...]
         [--out experiments/paper] [--episodes 20] [--eval-seed 1000] [--workers 1] [--eval-freq N]
-        [--no-train] [-params key:value ...]
+        [--no-train] [-params key:value ...] [--ray-address auto|HOST:PORT|local]
 
-Trains every algorithm with every seed (``--budget`` agent-steps each: 3 per env step), tests the
-first seed's models over ``--episodes`` episodes (Table 2, Table 6) and on the generalization scenarios
-(Tables 3, 4), every seed's model for the tables over seeds, and writes ``OUT/tables/*.md|csv``,
-``OUT/figures/*.png`` and ``OUT/report.md``. Run it again to resume: finished trainings and evaluations are
-reused; ``--no-train`` starts none and makes the tables and figures from the finished ones (while the others
-go on elsewhere). Without ``--algos``, the learners trained into OUT at this budget by other runs (``--algos
-ippo``) are extra rows of Tables 2–4. ``--workers`` trainings run at once (one torch thread each). ``-params``
-goes to every training (e.g. ``n_envs:2`` for a quick try). ``--ray-address auto|HOST:PORT|local`` runs every training and
-evaluation as a Ray task instead (``--ray-cpus``/``--ray-gpus`` each; failed tasks retried ``--retries``
-times; the output folder must be shared by the cluster's machines): docs/scaling.md.
+Trains every algorithm with every seed, tests the models, and writes ``OUT/tables``, ``OUT/figures`` and
+``OUT/report.md``. Run it again to resume; ``--no-train`` makes the tables from the finished trainings.
 """
 
 from __future__ import annotations

@@ -28,7 +28,14 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["collision_breakdown", "fly_counting_collisions", "move_probabilities", "BREAKDOWN_KEYS", "CONFIDENCE_KEYS"]
+__all__ = [
+    "collision_breakdown",
+    "fly_counting_collisions",
+    "move_probabilities",
+    "breakdown_lines",
+    "BREAKDOWN_KEYS",
+    "CONFIDENCE_KEYS",
+]
 
 #: the counts :func:`collision_breakdown` returns, in the order it prints them
 BREAKDOWN_KEYS = ("collisions", "avoidable", "unavoidable", "entered", "stayed", "moved_on", "on_obstacle", "beside")
@@ -120,3 +127,16 @@ def _count(counts: Counter, obstacles, before: np.ndarray, known_unsafe: np.ndar
             counts["stayed" if after[u] == before[u] else "moved_on"] += 1
         counts["on_obstacle" if true[after[u]] else "beside"] += 1
     return avoidable
+
+
+def breakdown_lines(breakdown: dict[str, float]) -> list[str]:
+    """Printable lines of a :func:`fly_counting_collisions` breakdown (``evaluate --collisions``)."""
+    lines = ["collisions per episode, by kind: " + ", ".join(f"{k} {breakdown[k]:.2f}" for k in BREAKDOWN_KEYS)]
+    if any(k in breakdown for k in CONFIDENCE_KEYS):
+        lines.append(
+            "the policy's move probabilities: "
+            + ", ".join(f"{k} {breakdown[k]:.3f}" for k in CONFIDENCE_KEYS if k in breakdown)
+            + " (move_prob: of the move taken at an avoidable collision; unsafe_mass: on the moves the masks "
+            "forbid, per UAV-step)"
+        )
+    return lines
