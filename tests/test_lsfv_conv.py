@@ -30,7 +30,7 @@ def test_window_planes_are_the_uavs_lsfv_window():
         off_map = (rows < 0) | (rows >= env.config.grid_size[0]) | (cols < 0) | (cols >= env.config.grid_size[1])
         assert blocked[k].numpy()[off_map].all()
         inside = ~off_map  # on the map, the window blocks where the UAVs know an obstacle
-        known = env.core.tepm._known[0, : env.config.n_cells].reshape(env.config.grid_size)
+        known = env.core.obstacles.known[0, : env.config.n_cells].reshape(env.config.grid_size)
         rows_in, cols_in = np.broadcast_to(rows, off_map.shape)[inside], np.broadcast_to(cols, off_map.shape)[inside]
         assert np.array_equal(blocked[k].numpy()[inside], known[rows_in, cols_in].astype(np.float32))
         window = flat[k, start : start + side * side].reshape(side, side)

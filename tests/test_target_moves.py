@@ -40,7 +40,7 @@ def test_batched_moves_equal_sequential_rule(seed):
         core.targets.direction[:] = ESCAPE_DELTAS[rng.integers(0, 8, (64, 12))]
         core.targets.escape_left[:] = 3
         expected_xy, expected_left = _reference(core, movers)
-        core.targets._move(movers, np.zeros(core.n_copies, dtype=np.int64))
+        core.targets._move(movers, np.zeros(core.n_copies, dtype=np.int64), core.obstacles.true.reshape(-1))
         assert np.array_equal(core.targets.xy, expected_xy)
         assert np.array_equal(core.targets.escape_left, expected_left)
         cells = core.targets.xy[..., 0] * core.ny + core.targets.xy[..., 1]

@@ -173,7 +173,7 @@ def test_the_ascent_relaxation_stays_in_range():
         tepm.belief[0, :400] = rng.random(400)
         before = tepm.belief[0, :400].copy()
         factor = rng.random(1)
-        tepm.relax(np.array([0]), np.arange(400)[None, :], factor)
+        tepm.relax(np.array([0]), np.arange(400)[None, :], factor, env.core.obstacles.known)
         after = tepm.belief[0, :400]
         assert ((after >= 0) & (after <= 1)).all()
         lo, hi = np.minimum(before, 0.5), np.maximum(before, 0.5)

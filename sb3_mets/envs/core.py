@@ -100,8 +100,8 @@ class METSCore:
         self.team_layout = StateLayout.of(cfg, team=True)
 
         self.obstacles = ObstacleMaps(g, B, cfg.n_obstacles)
-        self.tepm = TEPM(cfg, g, B, self.obstacles.known)
-        self.targets = EscapeTargets(cfg, g, B, self.obstacles.true)
+        self.tepm = TEPM(cfg, g, B)
+        self.targets = EscapeTargets(cfg, g, B)
         self.draws = StepDraws(B, U * self.disc_size + 2 * T, cfg.max_steps)
         self.uav_cell = np.zeros((B, U), dtype=np.int64)
         self.uav_xy = np.zeros((B, U, 2), dtype=np.int64)
@@ -153,7 +153,7 @@ class METSCore:
         self.uav_cell[idx] = g.base_cell
         self.uav_xy[idx] = cfg.base
         self.obstacles.discover(self.uav_cell[idx], idx)
-        self.tepm.reset(idx)
+        self.tepm.reset(idx, self.obstacles.known)
         self.t[idx] = 0
         self.total_entropy[idx] = self.tepm.total_entropy()[idx]
         self.tally.reset(idx)
@@ -182,7 +182,7 @@ class METSCore:
             self.uav_xy[i] = g.cell_xy[self.uav_cell[i]]
         self.obstacles.discover(self.uav_cell[idx], idx)
         self.targets.refresh_reports(idx)
-        self.tepm.redraw_lsfv(idx)
+        self.tepm.redraw_lsfv(idx, self.obstacles.known)
 
     # ------------------------------------------------------------------ one step (docs/environment.md, "One step")
     def check_actions(self, actions) -> np.ndarray:
@@ -234,7 +234,7 @@ class METSCore:
         for j in np.flatnonzero(active.any(axis=0)):
             rows = np.flatnonzero(active[:, j])
             area = self.geometry.ascent_area[tg.first_search_cell[rows, j]]
-            changed.append(self.tepm.relax(rows, area, np.exp(-cfg.ascent_rate * k[rows, j])))
+            changed.append(self.tepm.relax(rows, area, np.exp(-cfg.ascent_rate * k[rows, j]), self.obstacles.known))
         return np.concatenate(changed)
 
     def _scan(self, scan_draws: np.ndarray) -> np.ndarray:
@@ -245,7 +245,7 @@ class METSCore:
         rows, found = self.obstacles.discover(self.uav_cell)
         if rows.size:
             self.tepm.mark_obstacles(rows, found)
-        return self.tepm.scan(self.uav_cell, scan_draws, self.targets.report_prob)
+        return self.tepm.scan(self.uav_cell, scan_draws, self.targets.report_prob, self.obstacles.known)
 
     def _events(self, scanned: np.ndarray, ascended: np.ndarray | None) -> tuple[np.ndarray, ...]:
         """Phase 4 (Eq. 11): target j is first searched the first time its cell, scanned this step, has b > ε;
@@ -273,7 +273,8 @@ class METSCore:
         :meth:`EscapeTargets.react`). Returns per copy the escapes whose target made its first move."""
         if not self.n_targets:
             return self._zeros
-        return self.targets.react(self.geometry.alert_disc[self.uav_cell], flee_draws, direction_draws)
+        near = self.geometry.alert_disc[self.uav_cell]
+        return self.targets.react(near, flee_draws, direction_draws, self.obstacles.true)
 
     def _reward(self, n_first: np.ndarray, n_again: np.ndarray, collisions: np.ndarray) -> np.ndarray:
         """Phase 6, Eq. 10, shared by the UAVs: R = ω1·J_T + ω2·J_E + ω3·J_C with J_T = r_t1·first + r_t2·again,

@@ -25,7 +25,7 @@ class EscapeTargets:
     ``report_prob`` (n_copies, cells + 1): P(a scan reports "target") per cell.
     """
 
-    def __init__(self, config, geometry: GridGeometry, n_copies: int, true_obstacles: np.ndarray) -> None:
+    def __init__(self, config, geometry: GridGeometry, n_copies: int) -> None:
         self.config, self.geometry = config, geometry
         self.n_copies, self.n_targets = B, T = n_copies, config.n_targets
         stride = geometry.n_cells + 1
@@ -50,7 +50,6 @@ class EscapeTargets:
         p = config.sensor_p
         self._report = (1.0 - p, p) if config.sensor_noise else (0.0, 1.0)  # (empty cell, stationary target)
         self.report_prob = np.full((B, stride), self._report[0])
-        self._true_obstacles = true_obstacles
         self._row_start = geometry.row_starts(B)
         self._goal_count = np.zeros(B * stride, dtype=np.int32)  # scratch of _move, kept at zero
         self._near = np.zeros(B * stride, dtype=bool)  # scratch of react, kept False
@@ -59,7 +58,6 @@ class EscapeTargets:
     def _make_views(self) -> None:
         self._at_flat = self.at.reshape(-1)
         self._report_flat = self.report_prob.reshape(-1)
-        self._true_obstacles_flat = self._true_obstacles.reshape(-1)
 
     def __getstate__(self) -> dict:
         return {k: v for k, v in self.__dict__.items() if not k.endswith("_flat")}
@@ -107,13 +105,16 @@ class EscapeTargets:
         return first.sum(axis=1), again.sum(axis=1), before
 
     # ------------------------------------------------------------------ escapes (docs/environment.md, "One step", phase 5)
-    def react(self, near_uav_cells: np.ndarray, flee_draws: np.ndarray, direction_draws: np.ndarray) -> np.ndarray:
+    def react(
+        self, near_uav_cells: np.ndarray, flee_draws: np.ndarray, direction_draws: np.ndarray, obstacles: np.ndarray
+    ) -> np.ndarray:
         """Alerted stationary targets start an escape; escaping targets move on. Returns per copy the escapes whose
         target made its first move this step.
 
         :param near_uav_cells: (n_copies, n_uavs, A) flat cells within ``target_alert_radius`` of each UAV
         :param flee_draws: (n_copies, n_targets) uniforms: a starting target flees when below P_c
         :param direction_draws: (n_copies, n_targets) uniforms: its direction, one of the 8 moves
+        :param obstacles: the true obstacles (n_copies, cells + 1; ``ObstacleMaps.true``), which end an escape
         """
         cfg = self.config
         near = self._near  # cells within n_t of a UAV, set for this look-up and cleared after it
@@ -138,7 +139,7 @@ class EscapeTargets:
         old_cells = self.cell.copy()
         movers = escaping & self.moving & (self.escape_left > 0)
         if movers.any():
-            self._move(movers, escapes)
+            self._move(movers, escapes, obstacles.reshape(-1))
         self.escape_left -= escaping & (self.escape_left > 0)
         self.state[escaping & (self.escape_left == 0)] = STATIONARY
         # what a scan reports follows the targets (old cells first: a target may move into one)
@@ -156,7 +157,7 @@ class EscapeTargets:
             self.state[idx] == ESCAPING, self.config.escape_detect_prob, self._report[1]
         )
 
-    def _move(self, movers: np.ndarray, escapes: np.ndarray) -> None:
+    def _move(self, movers: np.ndarray, escapes: np.ndarray, obstacles_flat: np.ndarray) -> None:
         """Move the ``movers`` one cell along their escape direction, one target at a time in index order: a
         move into the border, an obstacle or another target ends that escape. ``escapes`` (per copy) counts the
         escapes whose target moves for the first time.
@@ -176,7 +177,7 @@ class EscapeTargets:
         occupied = occupant >= 0
         occupant_moves = occupied & movers[mb, np.maximum(occupant, 0)]
         # blocked whatever the order: off the map, an obstacle, or a target that does not move this step
-        blocked = ~inside | self._true_obstacles_flat[goal] | (occupied & ~occupant_moves)
+        blocked = ~inside | obstacles_flat[goal] | (occupied & ~occupant_moves)
         self.escape_left[mb[blocked], mj[blocked]] = 0
         free = ~blocked
         # a free mover interacts when another free mover has the same goal, or has its cell as goal (counted

@@ -21,10 +21,11 @@ class TEPM:
     scans (which cells the last scan covered, :meth:`scanned_this_step`, and which this episode, :attr:`scanned`)
     and of b > ε (:meth:`risen_above_threshold`), which the step's events read (phase 4).
 
-    :param known: the obstacle maps' ``known`` array (n_copies, cells + 1), read where the LSFV is written
+    The obstacles the UAVs know are the obstacle maps' (``ObstacleMaps.known``, (n_copies, cells + 1)): the
+    methods that write the LSFV take them as ``known``.
     """
 
-    def __init__(self, config, geometry: GridGeometry, n_copies: int, known: np.ndarray) -> None:
+    def __init__(self, config, geometry: GridGeometry, n_copies: int) -> None:
         self.config, self.geometry = config, geometry
         self.n_copies = B = n_copies
         C = geometry.n_cells
@@ -39,7 +40,6 @@ class TEPM:
         self._last_scan = np.zeros((B, C + 1), dtype=np.int64)
         self._scan_stamp = 0
         self._episode_stamp = np.zeros(B, dtype=np.int64)
-        self._known = known
         p = self._pad = max(config.obstacle_radius, 1)
         nx, ny = config.grid_size
         self.lsfv_padded = np.full((B, nx + 2 * p, ny + 2 * p), -1.0, dtype=np.float32)
@@ -63,7 +63,6 @@ class TEPM:
         self._last_scan_flat = self._last_scan.reshape(-1)
         self._belief32_flat = self.belief32.reshape(-1)
         self._entropy_flat = self.entropy.reshape(-1)
-        self._known_flat = self._known.reshape(-1)
         self._lsfv_flat = self.lsfv_padded.reshape(-1)
         p, r, (nx, ny) = self._pad, self.config.obstacle_radius, self.config.grid_size
         self._lsfv_interior = self.lsfv_padded[:, p : p + nx, p : p + ny]
@@ -79,7 +78,6 @@ class TEPM:
             "_last_scan_flat",
             "_belief32_flat",
             "_entropy_flat",
-            "_known_flat",
             "_lsfv_flat",
             "_lsfv_interior",
             "_windows",
@@ -91,24 +89,24 @@ class TEPM:
         self._make_views()
 
     # ------------------------------------------------------------------ changes of b
-    def reset(self, idx: np.ndarray) -> None:
+    def reset(self, idx: np.ndarray, known: np.ndarray) -> None:
         """b = prior in copies ``idx``, and everything derived from it."""
         self.belief[idx] = self.config.prior
         self.belief32[idx] = self.config.prior
         self.entropy[idx] = float(entropy(np.float64(self.config.prior)))
         self.above[idx] = self.config.prior > self.config.confirm_threshold
         self._episode_stamp[idx] = self._scan_stamp
-        self.redraw_lsfv(idx)
+        self.redraw_lsfv(idx, known)
 
-    def redraw_lsfv(self, idx: np.ndarray) -> None:
+    def redraw_lsfv(self, idx: np.ndarray, known: np.ndarray) -> None:
         """The whole LSFV map of copies ``idx``, from H(b) and the known obstacles."""
         C = self.geometry.n_cells
         if len(idx) == self.n_copies and (idx == np.arange(self.n_copies)).all():
             idx = slice(None)  # every copy (a reset of the native VecEnv): slices, not fancy indexing
-        values = np.where(self._known[idx, :C], -1.0, self.entropy[idx, :C])
+        values = np.where(known[idx, :C], -1.0, self.entropy[idx, :C])
         self._lsfv_interior[idx] = values.reshape(-1, *self.config.grid_size)
 
-    def scan(self, uav_cell: np.ndarray, draws: np.ndarray, report_prob: np.ndarray) -> np.ndarray:
+    def scan(self, uav_cell: np.ndarray, draws: np.ndarray, report_prob: np.ndarray, known: np.ndarray) -> np.ndarray:
         """Phase 3 of docs/environment.md, "One step": every UAV at ``uav_cell`` (n_copies, n_uavs) scans each
         cell of its disc once. The report z is "target" where the cell's ``report_prob`` (n_copies, cells + 1)
         exceeds its uniform draw (``draws``, (n_copies, n_uavs · disc), UAV-major). Eq. 2 updates b UAV by UAV,
@@ -132,12 +130,12 @@ class TEPM:
                 np.divide(prior, post, out=post)
                 b[idx] = np.minimum(np.maximum(post, lo, out=post), hi, out=post)
         flat = cells.reshape(-1)
-        self._refresh(flat, (self._scan_pad[uav_cell] + self._pad_row[:, None, None]).reshape(-1))
+        self._refresh(flat, known, (self._scan_pad[uav_cell] + self._pad_row[:, None, None]).reshape(-1))
         self._scan_stamp += 1
         self._last_scan_flat[flat] = self._scan_stamp
         return flat
 
-    def relax(self, rows: np.ndarray, area: np.ndarray, factor: np.ndarray) -> np.ndarray:
+    def relax(self, rows: np.ndarray, area: np.ndarray, factor: np.ndarray, known: np.ndarray) -> np.ndarray:
         """Eq. 15 as docs/environment.md, "Readings of the paper" reads it, on the cells ``area`` (k, A) of
         copies ``rows`` (k,): b ← p_max + (b − p_max) · ``factor`` (k,), then clipped; a factor in [0, 1] keeps b between its
         value and p_max. Returns the flat cells changed."""
@@ -145,14 +143,14 @@ class TEPM:
         p_max, (lo, hi) = self.config.p_max, self._clip
         post = p_max + (self.flat[flat] - p_max) * np.repeat(factor, area.shape[1])
         self.flat[flat] = np.clip(post, lo, hi)
-        self._refresh(flat)
+        self._refresh(flat, known)
         return flat
 
     def mark_obstacles(self, rows: np.ndarray, cells: np.ndarray) -> None:
         """The LSFV shows −1 on newly known obstacle ``cells`` of copies ``rows``."""
         self._lsfv_flat[self._pad_row[rows] + self._pad_of[cells]] = -1.0
 
-    def _refresh(self, flat: np.ndarray, padded: np.ndarray | None = None) -> None:
+    def _refresh(self, flat: np.ndarray, known: np.ndarray, padded: np.ndarray | None = None) -> None:
         """belief32, H(b) and the LSFV at the flat cells whose b changed (the one place they are written);
         ``padded``: the same cells' indices in the padded LSFV map, where the caller has them."""
         b = self.flat[flat]
@@ -162,7 +160,7 @@ class TEPM:
         if padded is None:
             rows, cells = np.divmod(flat, self.geometry.n_cells + 1)
             padded = self._pad_row[rows] + self._pad_of[cells]
-        self._lsfv_flat[padded] = np.where(self._known_flat[flat], -1.0, h)
+        self._lsfv_flat[padded] = np.where(known.reshape(-1)[flat], -1.0, h)
 
     # ------------------------------------------------------------------ reads
     @property
