@@ -1,7 +1,8 @@
 # STEE-MAPPO (masked): zoo_configs/stee_mappo.yml with the known-obstacle action masks (mask_known_obstacles: the
-# actor never takes a move that ends within d_safe of a known obstacle; docs/algorithms.md). Ours, beside the paper's
-# rows:
-# the env, its rules and its metrics are the same. The rest, as stee_mappo.yml:
+# actor never takes a move that ends within d_safe of a known obstacle; docs/algorithms.md) and a smaller entropy
+# bonus (ent_coef 0.003, which lifted every seed at 600,000 agent-steps: docs/tuning.md, "The masked rows at
+# 600,000 agent-steps"). Ours, beside the paper's rows: the env, its rules and its metrics are the same. The rest,
+# as stee_mappo.yml:
 # STEE-MAPPO: STEE critic, GCLA off (docs/environment.md, "Learners"). RL Zoo format: env-id keys, with a default.
 # Table 1 gives: 2,000,000 env steps (x 3 UAVs = 6e6 agent-steps, docs/environment.md, "Protocol"), actor and critic
 # learning rates 5e-4, hidden size 64, discount 0.99. The rest is the official MAPPO recipe, with fewer epochs and 4
@@ -24,7 +25,7 @@ default: &default
   gae_lambda: 0.95
   clip_range: 0.2
   clip_range_vf: 0.2
-  ent_coef: 0.01
+  ent_coef: 0.003          # stee_mappo.yml: 0.01
   vf_coef: 1.0
   max_grad_norm: 10.0
   huber_delta: 10.0

@@ -12,7 +12,7 @@
   - - critic_learning_rate
     - 0.0005
   - - ent_coef
-    - 0.01
+    - 0.003
   - - env_kwargs
     - agent_id: true
       gcla: false

@@ -20,7 +20,7 @@
   - - hyperparams
     - null
   - - log_folder
-    - /work/main/trained_agents/runs/seed_2
+    - /work/cand/runs/seed_2
   - - log_interval
     - -1
   - - max_total_trials
