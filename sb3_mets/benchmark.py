@@ -40,28 +40,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--json", default=None, help="also write the figures to this JSON file")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per figure (the median is reported)")
     parser.add_argument("--seconds", type=float, default=1.0, help="minimum length of one timed run")
-    parser.add_argument(
-        "--cores", type=int, default=None, help="CPU cores to pin to (default: 1 for env and latency, 2 for train)"
-    )
-    parser.add_argument(
-        "--algo", nargs="*", default=None, help=algo_help("train: algorithms to time (default mappo ets_mappo)", False)
-    )
+    parser.add_argument("--cores", type=int, default=None, help="CPU cores to pin to (default: 1 for env, 2 for train)")
+    algos = algo_help("train: algorithms to time (default mappo ets_mappo)", False)
+    parser.add_argument("--algo", nargs="*", default=None, help=algos)
     parser.add_argument("--episodes", type=int, default=10_000, help="soak: episodes to run")
-    parser.add_argument(
-        "--num-threads",
-        type=int,
-        default=TORCH_THREADS,
-        help=f"torch threads (default {TORCH_THREADS}, as train's; 0 or -1: torch's default; busy sets its own)",
-    )
+    threads = f"torch threads (default {TORCH_THREADS}, as train's; 0 or -1: torch's default; busy sets its own)"
+    parser.add_argument("--num-threads", type=int, default=TORCH_THREADS, help=threads)
     parser.add_argument("--env-kwargs", nargs="*", action=StoreDict, default={}, help="scenario values, key:value")
-    parser.add_argument(
-        "-params",
-        "--hyperparams",
-        nargs="+",
-        action=StoreDict,
-        default={},
-        help="train: hyperparameters over each zoo config, key:value (as train's -params), e.g. critic_epochs:2",
-    )
+    params = "train: hyperparameters over each zoo config, key:value (as train's -params), e.g. critic_epochs:2"
+    parser.add_argument("-params", "--hyperparams", nargs="+", action=StoreDict, default={}, help=params)
     return parser
 
 
@@ -99,10 +86,9 @@ def main(argv: list[str] | None = None) -> int:
                 rows += run_soak_benchmarks(args.env_kwargs, args.seconds, args.repeats, args.episodes)
             else:
                 rows += bench(args.env_kwargs, args.seconds, args.repeats)
-    pinned = pins
     if args.json:
         with open(args.json, "w") as f:
-            json.dump({"machine": info, "pinned": pinned, "env_kwargs": args.env_kwargs, "results": rows}, f, indent=2)
+            json.dump({"machine": info, "pinned": pins, "env_kwargs": args.env_kwargs, "results": rows}, f, indent=2)
         print(f"\nwrote {args.json}")
     return 0
 

@@ -72,12 +72,8 @@ def add_policy_arguments(parser: argparse.ArgumentParser, episodes: int | None, 
     parser.add_argument("--exp-id", type=int, default=0, help="run number (0: the latest)")
     which = parser.add_mutually_exclusive_group()
     which.add_argument("--load-best", action="store_true", help="load best_model.zip instead of the final model")
-    which.add_argument(
-        "--load-checkpoint",
-        type=int,
-        metavar="N",
-        help="load the checkpoint saved after N agent-steps (rl_model_N_steps.zip, from --save-freq)",
-    )
+    checkpoint = "load the checkpoint saved after N agent-steps (rl_model_N_steps.zip, from --save-freq)"
+    which.add_argument("--load-checkpoint", type=int, metavar="N", help=checkpoint)
     which.add_argument("--load-last-checkpoint", action="store_true", help="load the checkpoint with the most agent-steps")
     parser.add_argument("--model", default=None, help="a model .zip (instead of -f/--exp-id)")
     if episodes is not None:
@@ -103,14 +99,7 @@ def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namesp
         parser.error(f"--episodes {args.episodes} is invalid; allowed: an integer >= 1.")
     model_path = args.model
     if args.algo not in PLANNERS and model_path is None:
-        model_path = find_model(
-            args.algo,
-            args.folder,
-            args.env,
-            args.exp_id,
-            args.load_best,
-            checkpoint=getattr(args, "load_checkpoint", None),
-            last_checkpoint=getattr(args, "load_last_checkpoint", False),
-        )
+        checkpoints = {"checkpoint": args.load_checkpoint, "last_checkpoint": args.load_last_checkpoint}
+        model_path = find_model(args.algo, args.folder, args.env, args.exp_id, args.load_best, **checkpoints)
     policy, env_kwargs = load_policy(args.algo, model_path, args.env_kwargs, seed=getattr(args, "seed", 0))
     return policy, env_kwargs, model_path

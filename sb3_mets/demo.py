@@ -10,11 +10,11 @@ step of the first episode, in the manner of the paper's Fig. 10) into ``--out``.
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import sys
 
 from sb3_mets.cli import ArgumentParser, RunError, StoreDict
+from sb3_mets.common.io import write_csv
 from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
 from sb3_mets.runs.flights import fly, record_flight
@@ -55,11 +55,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(f"{args.policy} on METS-v1 over {args.episodes} episodes from seed {args.seed}:")
     print("\n".join(report_lines(results)))
-    with open(os.path.join(args.out, "metrics.csv"), "w", newline="") as f:
-        writer = csv.DictWriter(f, fieldnames=["episode", *METRIC_KEYS])
-        writer.writeheader()
-        for i, r in enumerate(results):
-            writer.writerow({"episode": i + 1, **r})
+    rows = [{"episode": i + 1, **r} for i, r in enumerate(results)]
+    write_csv(os.path.join(args.out, "metrics.csv"), rows, ["episode", *METRIC_KEYS])
     print(f"\nwrote {os.path.join(args.out, 'metrics.csv')} and {os.path.join(args.out, 'final_state.png')}")
     return 0
 

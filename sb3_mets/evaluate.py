@@ -32,19 +32,10 @@ def default_prefix(algo: str, model_path: str | None, seed: int, env_kwargs: dic
 def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="python -m sb3_mets.evaluate", description=__doc__.split("\n")[0])
     add_policy_arguments(parser, episodes=20)
-    parser.add_argument(
-        "--out",
-        default=None,
-        help="path prefix of the CSV and JSON files (default: evaluation/ALGO_RUN_seedS under the current folder, "
-        "or evaluation/ALGO_seedS for a planner, with the --env-kwargs appended; the model's folder is only read)",
-    )
-    parser.add_argument(
-        "--collisions",
-        action="store_true",
-        help="also sort each episode's collisions by what the UAV knew and did (avoidable: it ended on a cell it "
-        "knew to be within d_safe of an obstacle; entered, stayed, moved on; on the obstacle or beside it) and, "
-        "for a learner with move probabilities, how sure it was of those moves",
-    )
+    out = "path prefix of the CSV and JSON files (default: evaluation/ALGO_RUN_seedS[_env-kwargs] here)"
+    parser.add_argument("--out", default=None, help=out)
+    collisions = "also sort the collisions by what the UAV knew and did, and how sure the policy was of those moves"
+    parser.add_argument("--collisions", action="store_true", help=collisions)
     return parser
 
 

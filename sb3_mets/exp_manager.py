@@ -1,13 +1,5 @@
-"""rl_zoo3's ExperimentManager for METS. What differs from the RL Zoo, and why:
-
-- envs are the parameter-shared METS VecEnvs: ``n_envs`` counts env copies of N_u UAV slots each, so frequencies
-  in timesteps (agent-steps) are divided by copies × UAVs;
-- ``--env-kwargs`` and ``-params env_kwargs:...`` update the config's env kwargs instead of replacing them (a
-  GCLA row keeps its ``gcla: true``), and each algorithm's needs are added; all is checked before any folder exists;
-- evaluation counts team episodes and logs the METS metrics; ``progress.csv`` is written beside stdout;
-- a run folder can be resumed (``resume_run``): its model, timestep count, schedules and logs go on;
-- Optuna trials sample our search spaces and maximize a METS metric (``optimize_metric``; ``sb3_mets.hpo``).
-
+"""rl_zoo3's ExperimentManager for METS: each override says what differs from the RL Zoo and why (the METS VecEnvs,
+env kwargs that update the config's, team-episode evaluations, resumed runs, Optuna trials on a METS metric).
 rl_zoo3 looks algorithms, samplers and converters up in its module-level tables (``ALGOS``, ``HYPERPARAMS_SAMPLER``,
 ``HYPERPARAMS_CONVERTER``): ours are added to them when this module is imported. The rest goes through ``super()``.
 """

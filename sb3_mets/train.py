@@ -27,13 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
     reused) with the same names and defaults, then ours. ``--algo``, ``--env``, ``--vec-env`` and
     ``--optimize-metric`` are checked by :func:`main` (clear messages naming what is allowed) instead of argparse
     ``choices``; their help lists the allowed values (the algorithms from ``sb3_mets.algos``)."""
-    from sb3_mets.cli import (  # rl_zoo3's StoreDict eval()s the values
-        TORCH_THREADS,
-        ArgumentParser,
-        StoreDict,
-        algo_help,
-        env_help,
-    )
+    from sb3_mets.cli import TORCH_THREADS, ArgumentParser, StoreDict, algo_help, env_help  # rl_zoo3's StoreDict eval()s
     from sb3_mets.envs.vec_env import VEC_ENV_KINDS
     from sb3_mets.hpo import OPTIMIZE_METRICS
 
@@ -44,16 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-i", "--trained-agent", default="", help="Path to a pretrained agent to continue training")
     # rl_zoo3's HER-only flag: accepted so that its command lines run, not offered (no sb3_mets learner uses HER)
     p.add_argument("--truncate-last-trajectory", default=True, type=bool, help=argparse.SUPPRESS)
-    p.add_argument(
-        "-n", "--n-timesteps", default=-1, type=_budget, help="the training budget in agent-steps (default: the config's)"
-    )
-    p.add_argument(
-        "--num-threads",
-        default=TORCH_THREADS,
-        type=int,
-        help=f"threads for PyTorch (default {TORCH_THREADS}: these small networks gain little from more, and torch's "
-        "extra threads spin on a busy machine; 0 or -1: torch's default, one per core)",
-    )
+    p.add_argument("-n", "--n-timesteps", default=-1, type=_budget, help="budget in agent-steps (default: the config's)")
+    threads = f"PyTorch threads (default {TORCH_THREADS}: more spin on a busy machine; 0 or -1: one per core)"
+    p.add_argument("--num-threads", default=TORCH_THREADS, type=int, help=threads)
     p.add_argument("--log-interval", default=-1, type=int, help="Override log interval (-1: no change, -2: no logging)")
     p.add_argument("--eval-freq", default=25000, type=int, help="Evaluate every n agent-steps (negative: never)")
     p.add_argument("--optimization-log-path", type=str, help="Folder for each trial's evaluations and best model")
@@ -83,21 +70,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-params", "--hyperparams", type=str, nargs="+", action=StoreDict, help="Overwrite hyperparameters")
     p.add_argument("-conf", "--conf-file", type=str, default=None, help="Custom yaml file of hyperparameters")
     p.add_argument("-uuid", "--uuid", action="store_true", default=False, help="Ensure that the run has a unique ID")
-    p.add_argument(
-        "-P",
-        "--progress",
-        action="store_true",
-        default=False,
-        help="display a progress bar with the time left (on by default when stdout is a terminal)",
-    )
+    p.add_argument("-P", "--progress", action="store_true", default=False, help="a progress bar (default in a terminal)")
     ours = p.add_argument_group("sb3_mets")
     ours.add_argument("--vec-env", default="native", help=f"how the VecEnv is built; allowed: {', '.join(VEC_ENV_KINDS)}")
     ours.add_argument("--final-eval", default="0", help="fly the final model for N episodes and print their metrics")
-    ours.add_argument(
-        "--optimize-metric",
-        default="episode_reward",
-        help=f"what an Optuna trial maximizes; allowed: {', '.join(OPTIMIZE_METRICS)}",
-    )
+    metric = f"what an Optuna trial maximizes; allowed: {', '.join(OPTIMIZE_METRICS)}"
+    ours.add_argument("--optimize-metric", default="episode_reward", help=metric)
     ours.add_argument("--resume", default=None, metavar="RUN_FOLDER", help="continue an interrupted run")
     return p
 

@@ -24,17 +24,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("paper", help='the paper\'s protocol (docs/environment.md, "Protocol")')
     p.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training (default: the paper's)")
     p.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds (the first: the test models)")
-    p.add_argument(
-        "--algos",
-        nargs="+",
-        default=None,
-        help=algo_help("algorithms to train", False)
-        + f"; default: the paper's learners ({' '.join(DEFAULT_ALGOS)}), with any other learner already trained "
-        "into OUT at this budget as extra rows of Tables 2-4",
-    )
-    p.add_argument(
-        "--planners", nargs="*", default=PLANNER_ORDER, help=f"planners as extra rows; allowed: {', '.join(PLANNERS)}"
-    )
+    algos = algo_help("algorithms to train", False) + f"; default: the paper's learners ({' '.join(DEFAULT_ALGOS)}), "
+    p.add_argument("--algos", nargs="+", default=None, help=algos + "with those already trained into OUT as extra rows")
+    planners = f"planners as extra rows; allowed: {', '.join(PLANNERS)}"
+    p.add_argument("--planners", nargs="*", default=PLANNER_ORDER, help=planners)
     p.add_argument("--out", default="experiments/paper", help="output folder")
     p.add_argument("--episodes", type=int, default=20, help="test episodes per model and scenario")
     p.add_argument("--eval-seed", type=int, default=1000, help="seed of the first test episode")
@@ -46,13 +39,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ray-cpus", type=float, default=1.0, help="CPUs per Ray task")
     p.add_argument("--ray-gpus", type=float, default=0.0, help="GPUs per Ray task")
     p.add_argument("--retries", type=int, default=2, help="retries of a failed Ray task")
-    p.add_argument(
-        "--no-train",
-        action="store_true",
-        help="start or resume no training: tables and figures from the trainings already finished",
-    )
+    no_train = "start or resume no training: tables and figures from the trainings already finished"
+    p.add_argument("--no-train", action="store_true", help=no_train)
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     return parser
+
+
+_SAME_NAMES = ("budget", "seeds", "algos", "planners", "episodes", "eval_seed", "workers", "eval_freq", "eval_episodes")
+_SAME_NAMES += ("latency_calls", "ray_address", "ray_cpus", "ray_gpus", "retries")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -64,25 +58,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     set_torch_threads(TORCH_THREADS)  # the evaluations run in this process; each training is a subprocess
     try:
-        result = run_paper(
-            args.out,
-            budget=args.budget,
-            seeds=args.seeds,
-            algos=args.algos,
-            planners=args.planners,
-            episodes=args.episodes,
-            eval_seed=args.eval_seed,
-            workers=args.workers,
-            eval_freq=args.eval_freq,
-            eval_episodes=args.eval_episodes,
-            params=args.hyperparams,
-            latency_calls=args.latency_calls,
-            ray_address=args.ray_address,
-            ray_cpus=args.ray_cpus,
-            ray_gpus=args.ray_gpus,
-            retries=args.retries,
-            train=not args.no_train,
-        )
+        same = {k: getattr(args, k) for k in _SAME_NAMES}  # the flags named as run_paper's parameters
+        result = run_paper(args.out, **same, params=args.hyperparams, train=not args.no_train)
     except RunError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
