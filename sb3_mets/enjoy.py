@@ -22,7 +22,8 @@ __all__ = ["build_parser", "main"]
 def build_parser() -> argparse.ArgumentParser:
     parser = ArgumentParser(prog="python -m sb3_mets.enjoy", description=__doc__.split("\n")[0])
     add_policy_arguments(parser, episodes=5)
-    parser.add_argument("--gif", default=None, help="write the first episode (seed --seed) as an animated GIF here")
+    gif = "write the first episode (seed --seed) as an animated GIF here; the others are flown, not drawn"
+    parser.add_argument("--gif", default=None, help=gif)
     parser.add_argument("--no-render", action="store_true", help="no pictures (the default unless --gif)")
     return parser
 
