@@ -141,16 +141,17 @@ def open_study(storage: str | None, study_name: str | None, sampler, pruner, att
     if storage is not None and storage.endswith(".log"):
         os.makedirs(os.path.dirname(os.path.abspath(storage)), exist_ok=True)
         storage = optuna.storages.JournalStorage(optuna.storages.journal.JournalFileBackend(storage))
-    for attempt in range(attempts):
+    kwargs = {"sampler": sampler, "pruner": pruner, "study_name": study_name, "direction": "maximize"}
+    tried = 0
+    while True:
         try:
-            kwargs = {"sampler": sampler, "pruner": pruner, "study_name": study_name, "direction": "maximize"}
             return optuna.create_study(storage=storage, load_if_exists=True, **kwargs)
         except Exception as err:  # noqa: BLE001 - only the race above is tried again
+            tried += 1
             racing = "IntegrityError" in type(err).__name__ or "already exists" in str(err)
-            if attempt == attempts - 1 or not racing:
+            if tried == attempts or not racing:
                 raise
-            time.sleep(0.5 * (attempt + 1))
-    raise AssertionError("unreachable")
+            time.sleep(0.5 * tried)
 
 
 def run_trial(manager, trial) -> float:

@@ -200,9 +200,12 @@ class METSCore:
         scanned = self._scan(draws[:, : U * D])
         n_first, n_again, n_false, n_before = self._events(scanned, ascended)
         escapes = self._targets_react(draws[:, U * D : U * D + T], draws[:, U * D + T :])
-        reward = self._reward(n_first, n_again, collisions)
+        n_coll = collisions.sum(axis=1)
+        reward = self._reward(n_first, n_again, n_coll)
         self.step_first, self.step_again, self.step_false, self.step_collisions = n_first, n_again, n_false, collisions
         tally = self.tally
+        tally.reward += reward
+        tally.collisions += n_coll
         tally.first += n_first
         tally.again += n_again
         tally.false_alarms += n_false
@@ -276,19 +279,16 @@ class METSCore:
         near = self.geometry.alert_disc[self.uav_cell]
         return self.targets.react(near, flee_draws, direction_draws, self.obstacles.true)
 
-    def _reward(self, n_first: np.ndarray, n_again: np.ndarray, collisions: np.ndarray) -> np.ndarray:
+    def _reward(self, n_first: np.ndarray, n_again: np.ndarray, n_coll: np.ndarray) -> np.ndarray:
         """Phase 6, Eq. 10, shared by the UAVs: R = ω1·J_T + ω2·J_E + ω3·J_C with J_T = r_t1·first + r_t2·again,
         J_E = Σ H(b) at the step's start − Σ H(b) at its end (Eq. 13: the ascent's rise a cost, the scans'
-        fall a gain) and J_C = r_c·(UAVs in collision) (Eq. 14)."""
+        fall a gain) and J_C = r_c·(UAVs in collision, ``n_coll`` per copy) (Eq. 14)."""
         total = self.tepm.total_entropy()
         info_gain = self.total_entropy - total
         self.total_entropy = total
-        n_coll = collisions.sum(axis=1)
         w1_r1, w1_r2, w2, w3_rc = self._reward_coef
         reward = w1_r1 * n_first + w1_r2 * n_again + w2 * info_gain + w3_rc * n_coll
         self.step_info_gain = info_gain
-        self.tally.reward += reward
-        self.tally.collisions += n_coll
         return reward
 
     # ---------------------------------------------- observations (docs/environment.md, "Observation and state")

@@ -142,17 +142,18 @@ def record_flight(
     frames: list[np.ndarray] = []
     kept: dict[int, np.ndarray] = {}
     for t, _ in enumerate(pettingzoo_flight(policy, env, seed, deterministic)):  # t = 0: the reset
-        if gif or wanted is None or t in wanted:  # a frame costs a matplotlib drawing: only those asked for
-            frame = env.render()
-            frames.append(frame)
-            if wanted is None or t in wanted:
-                kept[t] = frame
+        keep = wanted is None or t in wanted
+        drawn = gif or keep  # a frame costs a matplotlib drawing: only those asked for
+        if drawn:
+            frames.append(env.render())
+            if keep:
+                kept[t] = frames[-1]
         if wanted is not None and not (gif or picture) and t >= max(wanted, default=0):
             break
     if picture:
         import matplotlib.image
 
-        last = frames[-1] if frames and (gif or wanted is None or t in wanted) else env.render()  # the last step's
+        last = frames[-1] if drawn else env.render()  # the episode's last step
         os.makedirs(os.path.dirname(os.path.abspath(picture)), exist_ok=True)
         matplotlib.image.imsave(picture, last)
     env.close()
