@@ -22,7 +22,14 @@ from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
 from sb3_mets.runs.errors import RunError
 from sb3_mets.runs.files import default_config_path, read_zoo_entry
 from sb3_mets.runs.resume import shorter_path
-from sb3_mets.runs.training import Continuing, budget_overshoot, check_hyperparameter_keys, merged_env_kwargs, run_logger
+from sb3_mets.runs.training import (
+    Continuing,
+    budget_overshoot,
+    check_hyperparameter_keys,
+    drop_unsupported_zoo_keys,
+    merged_env_kwargs,
+    run_logger,
+)
 from sb3_mets.runs.values import parse_policy_kwargs
 
 __all__ = ["METSExperimentManager", "EVAL_SEED_OFFSET"]
@@ -106,11 +113,20 @@ class METSExperimentManager(ExperimentManager):
             hyperparams.update(self.load_trial(self.storage, self.study_name, self.trial_id))
         hyperparams.update(self.custom_hyperparams or {})
         check_hyperparameter_keys(ALGOS[self.algo], self.algo, hyperparams, self.config)
+        hyperparams = drop_unsupported_zoo_keys(hyperparams, self.config)
         params_env_kwargs = (self.custom_hyperparams or {}).get("env_kwargs") or {}
         layers = (entry.get("env_kwargs") or {}, params_env_kwargs, self._cli_env_kwargs)
-        merged, eval_kwargs, self.n_uavs = merged_env_kwargs(self.algo, layers, self._cli_eval_env_kwargs)
+        eval_given = hyperparams.get("eval_env_kwargs")  # the config's evaluation scenario, under --eval-env-kwargs
+        if isinstance(eval_given, str):
+            eval_given = parse_policy_kwargs(eval_given, name="eval_env_kwargs")
+        if eval_given is not None and not isinstance(eval_given, dict):
+            raise RunError(f"eval_env_kwargs must be a mapping, e.g. eval_env_kwargs: {{max_steps: 100}}; got {eval_given!r}.")
+        if eval_given or self._cli_eval_env_kwargs is not None:
+            eval_given = {**(eval_given or {}), **(self._cli_eval_env_kwargs or {})}
+        merged, eval_kwargs, self.n_uavs = merged_env_kwargs(self.algo, layers, eval_given)
         hyperparams["env_kwargs"] = merged
         saved = OrderedDict(sorted(hyperparams.items()))
+        hyperparams.pop("eval_env_kwargs", None)  # read here; rl_zoo3 would give it to the learner
         if isinstance(hyperparams.get("policy_kwargs"), str):  # rl_zoo3 would eval() it: read literals only
             hyperparams["policy_kwargs"] = parse_policy_kwargs(hyperparams["policy_kwargs"])
         self.env_kwargs, self.eval_env_kwargs = {}, eval_kwargs  # the Zoo takes env_kwargs from the hyperparameters
@@ -214,7 +230,10 @@ class METSExperimentManager(ExperimentManager):
         algorithm's name, the env id and the scenario, saved in every .zip it writes; SB3's own PPOs have none)."""
         from sb3_mets.common.provenance import record_origin
 
-        results = super().setup_experiment()
+        try:
+            results = super().setup_experiment()
+        except ValueError as err:  # a learner (or rl_zoo3) refusing a hyperparameter value of the config or -params
+            raise RunError(f"{err} (a hyperparameter of {shorter_path(self.config)} or -params)") from err
         if results is not None:
             record_origin(results[0], self.algo)
         return results

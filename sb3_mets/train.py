@@ -214,7 +214,7 @@ def main(argv: list[str] | None = None) -> int:
                 file=sys.stderr,
             )
             return 2
-        except (RunError, ValueError, SyntaxError, NameError, yaml.YAMLError) as err:
+        except (RunError, yaml.YAMLError) as err:  # the user's flags, values and files; anything else is a bug
             if resume is None and manager is not None:
                 discard_empty_run(manager.save_path)
             print(f"error: {err}", file=sys.stderr)

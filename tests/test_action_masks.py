@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import act, crafted
+from handmade import act, crafted
 
 from sb3_mets.envs import make_vec_env
 from sb3_mets.envs.geometry import ACTION_DELTAS

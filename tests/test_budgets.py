@@ -1,4 +1,4 @@
-"""What a budget -n becomes: the training log says when SB3's whole collections go past it (issue 18, item 5)."""
+"""What a budget -n becomes: the training log says when SB3's whole collections go past it."""
 
 from __future__ import annotations
 

@@ -51,23 +51,12 @@ def _rel(path: pathlib.Path) -> str:
 
 _NOTES = "SP" + "EC"  # the design notes' name
 NOTES_CITATION = re.compile(rf"\b{_NOTES}\b")
-#: files other engineers are rewriting, whose citations of the design notes are theirs to replace
-BEING_REWRITTEN = {
-    "README.md",
-    "docs/RESULTS.md",
-    "docs/PERFORMANCE.md",
-    "sb3_mets/plots.py",
-    "sb3_mets/train.py",
-    "sb3_mets/exp_manager.py",
-    "sb3_mets/cli.py",
-}
-#: the files that must not cite the design notes: the package but the files being rewritten, the tests, the
-#: configs and the examples (README.md and docs/*.md: below)
+#: the files that must not cite the design notes: the package, the tests, the configs and the examples (README.md
+#: and docs/*.md: below)
 OWN = [
     p
     for p in CITING
-    if _rel(p) not in BEING_REWRITTEN
-    and not _rel(p).startswith("sb3_mets/experiments/")
+    if not _rel(p).startswith("sb3_mets/experiments/")
     and p.suffix in {".py", ".md", ".yml", ".yaml"}
     and p.parent != ROOT / "docs"
     and p != ROOT / "README.md"

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import act, crafted, disc_index
+from handmade import act, crafted, disc_index
 
 from sb3_mets.envs.core import ESCAPING, STATIONARY, zone_matrix
 

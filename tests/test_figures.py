@@ -1,4 +1,4 @@
-"""The protocol's figures say on themselves what they show (issue 18, item 8): bands, the actor timed, layout;
+"""The protocol's figures say on themselves what they show: bands, the actor timed, layout;
 and they read at the size they are shown at: every text at least 10 px when the PNG is shown 900 px wide (the
 README, the docs pages), an axis label on every plot, legends outside the data, visible scan states."""
 

@@ -1,4 +1,4 @@
-"""Pictures a person can read (issue 18, item 8): the belief map's key, one legend entry per UAV in its trail's
+"""Pictures a person can read: the belief map's key, one legend entry per UAV in its trail's
 colour, UAVs in one cell all visible, integer ticks on the grid."""
 
 from __future__ import annotations

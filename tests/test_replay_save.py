@@ -1,4 +1,4 @@
-"""A saved joint replay holds what was filled, and loads back as it was (issue 18, item 5)."""
+"""A saved joint replay holds what was filled, and loads back as it was."""
 
 from __future__ import annotations
 

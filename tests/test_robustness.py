@@ -95,11 +95,49 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
         assert "Loading replay buffer" in out
     after = _rows(run / "progress.csv")
     steps = [int(r["time/total_timesteps"]) for r in after]
-    assert after[: len(before)] == before and max(steps) >= n - 2 * 300 and steps[len(before)] > done
+    assert after[: len(before)] == before and max(steps) >= n - 2 * 300
+    # the first new row comes after the stop, or is the evaluation of the block that the stop cut short (a stop
+    # during the evaluation at a block's end: the resumed run evaluates it first, at the stopped count)
+    cut_short = done % 1200 == 0 and done not in evals_before
+    assert steps[len(before)] > done or (cut_short and steps[len(before)] == done and after[len(before)]["eval/mean_reward"])
     evals = np.load(run / "evaluations.npz")["timesteps"].tolist()
     assert evals[: len(evals_before)] == evals_before and evals[-1] > done
     assert evals == list(range(1200, final + 1, 1200))  # the first command's schedule, every block once
     assert len((run / "monitor.csv").read_text().splitlines()) > monitor_before
+
+
+def test_a_stop_during_the_evaluation_at_a_block_end_is_evaluated_on_resume(run_cli, tmp_path, monkeypatch):
+    """Ctrl-C while the evaluation at 1,200 agent-steps runs: the model is saved at 1,200 without that evaluation;
+    the resumed run evaluates that block first (a progress row at 1,200), then trains on, every block once."""
+    from sb3_mets.runs import flights
+
+    evaluate_team, stopped = flights.evaluate_team, []
+
+    def stop_at_the_first_evaluation(model, *args, **kwargs):
+        if not stopped:
+            stopped.append(model.num_timesteps)
+            os.kill(os.getpid(), signal.SIGINT)  # the training's handler raises KeyboardInterrupt here
+        return evaluate_team(model, *args, **kwargs)
+
+    monkeypatch.setattr(flights, "evaluate_team", stop_at_the_first_evaluation)
+    args = ["--algo", "mappo", "-n", "3600", "--seed", "5", "-f", "logs", "--eval-freq", "1200", "--eval-episodes", "1"]
+    code, _, err = run_cli("sb3_mets.train", *args, *TINY_MAPPO)
+    assert code == 130 and "--resume logs/mappo/METS-v1_1" in err
+    run = tmp_path / "logs" / "mappo" / "METS-v1_1"
+    assert stopped == [1200] and _num_timesteps(run / "METS-v1.zip") == 1200
+    assert not (run / "evaluations.npz").exists()
+    before = _rows(run / "progress.csv")
+    assert [int(r["time/total_timesteps"]) for r in before] == [300, 600, 900]  # the rollouts trained before the stop
+
+    code, _, err = run_cli("sb3_mets.train", "--resume", "logs/mappo/METS-v1_1")
+    assert code == 0, err[-2000:]
+    after = _rows(run / "progress.csv")  # its header gained the evaluation's columns
+    assert [{k: r[k] for k in old} for r, old in zip(after, before)] == before
+    new = after[3:]
+    assert int(new[0]["time/total_timesteps"]) == 1200 and new[0]["eval/mean_reward"] and not new[0]["train/value_loss"]
+    assert all(int(r["time/total_timesteps"]) > 1200 for r in new[1:])
+    assert np.load(run / "evaluations.npz")["timesteps"].tolist() == [1200, 2400, 3600]
+    assert _num_timesteps(run / "METS-v1.zip") == 3600
 
 
 def test_resume_of_a_folder_that_is_not_a_run(run_cli):

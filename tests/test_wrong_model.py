@@ -1,4 +1,4 @@
-"""A model loaded or flown as another algorithm is refused, naming both, through every path (issue 18, item 4)."""
+"""A model loaded or flown as another algorithm is refused, naming both, through every path."""
 
 from __future__ import annotations
 

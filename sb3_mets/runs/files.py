@@ -10,7 +10,7 @@ import yaml
 
 from sb3_mets.runs.errors import RunError
 
-__all__ = ["default_config_path", "read_run_config", "read_run_yaml", "read_zoo_entry"]
+__all__ = ["default_config_path", "read_run_config", "read_run_yaml", "read_zoo_entry", "zoo_config_folder"]
 
 
 class _ConfigLoader(yaml.SafeLoader):
@@ -40,9 +40,17 @@ def read_run_config(model_path: str, env_id: str = "METS-v1") -> dict[str, Any]:
     return read_run_yaml(path) if os.path.isfile(path) else {}
 
 
+def zoo_config_folder() -> Path:
+    """The folder of the Zoo configs: ``sb3_mets/zoo_configs/`` in an installed package (the build copies them
+    there, setup.py), else ``zoo_configs/`` beside the package (a source checkout, an editable install)."""
+    package = Path(__file__).resolve().parent.parent
+    inside = package / "zoo_configs"
+    return inside if inside.is_dir() else package.parent / "zoo_configs"
+
+
 def default_config_path(algo: str) -> str:
-    """``zoo_configs/<algo>.yml`` of this project (beside the package, as in a source checkout)."""
-    return str(Path(__file__).resolve().parent.parent.parent / "zoo_configs" / f"{algo}.yml")
+    """``<algo>.yml`` in :func:`zoo_config_folder`."""
+    return str(zoo_config_folder() / f"{algo}.yml")
 
 
 def read_zoo_entry(path: str, env_id: str = "METS-v1", algo: str = "the algorithm") -> dict[str, Any]:

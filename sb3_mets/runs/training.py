@@ -26,6 +26,8 @@ __all__ = [
     "ZOO_KEYS",
     "accepted_parameters",
     "check_hyperparameter_keys",
+    "UNSUPPORTED_ZOO_KEYS",
+    "drop_unsupported_zoo_keys",
     "merged_env_kwargs",
     "budget_overshoot",
     "run_logger",
@@ -49,6 +51,32 @@ ZOO_KEYS = frozenset(
         "policy_kwargs",
     }
 )
+
+
+#: keys of the RL Zoo that no sb3_mets learner takes, with why: refused unless off (false, null, 0)
+UNSUPPORTED_ZOO_KEYS = {
+    "normalize": "the observations are already in [0, 1] (beliefs, entropies, scaled cells) and are read by position "
+    "(the team critic's planes, the planners' belief map), and MAPPO normalizes its values itself (use_value_norm)",
+    "normalize_kwargs": "it configures normalize, which sb3_mets learners do not take",
+    "frame_stack": "the learners read the observation's parts by position; the STEE critic and ippo_lstm carry "
+    "memory themselves",
+    "env_wrapper": "the VecEnv is built from the PettingZoo env, with no gymnasium env per slot for a wrapper to wrap",
+    "vec_env_wrapper": "evaluation, the planners and ONNX export fly the bare METS VecEnv, so a trained model would be "
+    "flown without it",
+}
+
+
+def drop_unsupported_zoo_keys(hyperparams: dict[str, Any], source: str) -> dict[str, Any]:
+    """``hyperparams`` without the :data:`UNSUPPORTED_ZOO_KEYS` that are off; a RunError naming the first that is on,
+    why it is refused and the keys allowed (rl_zoo3 would apply some of them to no effect, or crash after training)."""
+    for key, why in UNSUPPORTED_ZOO_KEYS.items():
+        if hyperparams.get(key):
+            allowed = ", ".join(sorted(ZOO_KEYS - set(UNSUPPORTED_ZOO_KEYS)))
+            raise RunError(
+                f"{key}: {hyperparams[key]!r} (from {source} or -params) is not supported: {why}; allowed Zoo keys: "
+                f"{allowed} ({key} only as false)."
+            )
+    return {k: v for k, v in hyperparams.items() if k not in UNSUPPORTED_ZOO_KEYS}
 
 
 def accepted_parameters(cls: type) -> set[str]:
@@ -96,10 +124,16 @@ def merged_env_kwargs(algo: str, given: tuple[dict | str, ...], eval_given: dict
             raise RunError(f"-params env_kwargs must be a mapping, e.g. env_kwargs:dict(ascent_steps=4); got {kwargs!r}.")
         layers.append(kwargs)
     needs = env_needs(algo)
-    merged = with_required({k: v for kwargs in layers for k, v in kwargs.items()}, needs, f"--algo {algo}")
+    try:
+        merged = with_required({k: v for kwargs in layers for k, v in kwargs.items()}, needs, f"--algo {algo}")
+    except ValueError as err:
+        raise RunError(str(err)) from err
     eval_kwargs = {**merged, **(eval_given or {}), **needs}
     for kwargs in (merged, eval_kwargs):
-        config = METSConfig.from_kwargs(**kwargs)
+        try:
+            config = METSConfig.from_kwargs(**kwargs)
+        except ValueError as err:  # the user's scenario values
+            raise RunError(str(err)) from err
     return merged, eval_kwargs, config.n_uavs
 
 

@@ -1,5 +1,5 @@
 """METS-v1's rules (docs/environment.md, "Readings of the paper"), equation by equation, on hand-placed layouts
-with set draws (see conftest)."""
+with set draws (see handmade.py)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import act, crafted, disc_index
+from handmade import act, crafted, disc_index
 
 from sb3_mets.envs import METSConfig, mets_v1
 from sb3_mets.envs.belief import entropy
@@ -131,10 +131,12 @@ def test_a_target_is_searched_again_after_it_stops():
 
 
 def test_searches_again_never_exceed_escapes():
-    for seed in range(6):
-        m = _episode_metrics(seed, gcla=bool(seed % 2), max_steps=80)
+    episodes = [_episode_metrics(seed, gcla=bool(seed % 2), max_steps=80) for seed in range(6)]
+    for m in episodes:
         assert m["searches_again"] <= m["escapes"] <= 10
         assert m["first_before_escape"] <= m["first_searches"]
+    assert sum(m["escapes"] for m in episodes) > 0  # the bound is tested on episodes where targets escape
+    assert sum(m["searches_again"] for m in episodes) > 0
 
 
 # ---------------------------------------------------------------------------- Eq. 15: the local ascent
