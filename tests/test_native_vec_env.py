@@ -11,6 +11,7 @@ SCENARIOS = [
     {},
     {"gcla": True},
     {"gcla": True, "obs_type": "dict", "agent_id": True},
+    {"obs_type": "ego_dict", "n_uavs": 5, "grid_size": (17, 23), "n_targets": 9, "n_obstacles": 12},
     {
         "grid_size": (12, 9),
         "n_uavs": 4,

@@ -1,7 +1,7 @@
 """PettingZoo's own conformance tests (``pettingzoo.test``) on METS-v1: the parallel env and its AEC form
-(``mets_v1.env()``, PettingZoo's ``parallel_to_aec``), for the default scenario and for GCLA with Dict
-observations. PettingZoo reports some breaches only as warnings (a live agent given no observation, ...):
-here they fail the test.
+(``mets_v1.env()``, PettingZoo's ``parallel_to_aec``), for the default scenario, for GCLA with Dict
+observations and for the ego observation on another team and map. PettingZoo reports some breaches only as
+warnings (a live agent given no observation, ...): here they fail the test.
 
 Not run, of ``pettingzoo.test``:
 
@@ -32,10 +32,19 @@ from sb3_mets.envs import mets_v1
 
 pytestmark = pytest.mark.filterwarnings("error::UserWarning")
 
-CONFIGS = [{}, {"gcla": True, "obs_type": "dict"}]
+CONFIGS = [{}, {"gcla": True, "obs_type": "dict"}, {"obs_type": "ego", "n_uavs": 4, "grid_size": (30, 30)}]
 
 
-@pytest.mark.parametrize("kwargs", [*CONFIGS, {"gcla": True}, {"obs_type": "dict"}, {"n_uavs": 1, "grid_size": (8, 6)}])
+PARALLEL_CONFIGS = [
+    *CONFIGS,
+    {"gcla": True},
+    {"obs_type": "dict"},
+    {"n_uavs": 1, "grid_size": (8, 6)},
+    {"obs_type": "ego_dict"},
+]
+
+
+@pytest.mark.parametrize("kwargs", PARALLEL_CONFIGS)
 def test_parallel_api(kwargs):
     parallel_api_test(mets_v1.parallel_env(**kwargs), num_cycles=120)  # two episodes of 50 steps (or more)
 

@@ -144,11 +144,10 @@ class METSBatchEnv:
         return obs, rewards, dones, infos
 
     def _observe(self):
-        flat = self.core.observations().reshape(self.num_envs, -1)
-        if self.config.obs_type == "flat":
-            return flat
-        state = self.core.agent_states()
-        return {"obs": flat, "state": state.reshape(self.num_envs, *state.shape[2:])}
+        obs = self.core.observe()
+        if isinstance(obs, dict):
+            return {k: v.reshape(self.num_envs, *v.shape[2:]) for k, v in obs.items()}
+        return obs.reshape(self.num_envs, -1)
 
     def close(self) -> None:
         self._renderer = None

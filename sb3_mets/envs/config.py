@@ -11,7 +11,10 @@ from sb3_mets.envs.layout import ObservationLayout, StateLayout
 
 __all__ = ["METSConfig", "OBS_TYPES", "with_required"]
 
-OBS_TYPES = ("flat", "dict")
+#: "flat": Eq. 9's vector; "dict": it beside the agent-specific state image (the critics' input); "ego": the
+#: ego observation, the same shape for every team and map (docs/environment.md, "The ego observation");
+#: "ego_dict": it beside the team's pooled ego observations
+OBS_TYPES = ("flat", "dict", "ego", "ego_dict")
 
 
 def _is_int(value: Any) -> bool:
@@ -62,10 +65,12 @@ class METSConfig:
     obs_type: str = "flat"
     privileged_state: bool = False
     agent_id: bool = False
+    ego_canvas: int = 11
+    ego_scales: tuple[int, ...] = (1, 3, 9)
 
     def __post_init__(self) -> None:
         # Normalise sequences (YAML gives lists) to tuples so configs compare and hash alike.
-        for name in ("grid_size", "base", "belief_clip", "reward_weights"):
+        for name in ("grid_size", "base", "belief_clip", "reward_weights", "ego_scales"):
             value = getattr(self, name)
             if isinstance(value, (list, tuple)):
                 object.__setattr__(self, name, tuple(value))
@@ -111,6 +116,13 @@ class METSConfig:
     def obs_size(self) -> int:
         """Length of the flat observation (Eq. 9, Eq. 16 with GCLA; its parts: :class:`ObservationLayout`)."""
         return ObservationLayout.of(self).size
+
+    @property
+    def ego_size(self) -> int:
+        """Length of the ego observation (its parts: :class:`~sb3_mets.envs.ego.EgoLayout`)."""
+        from sb3_mets.envs.ego import EgoLayout
+
+        return EgoLayout.of(self).size
 
     @property
     def state_channels(self) -> int:
@@ -169,6 +181,16 @@ class METSConfig:
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:
             self._fail("obs_type", " or ".join(repr(t) for t in OBS_TYPES))
+        if not (_is_int(self.ego_canvas) and self.ego_canvas >= 3 and self.ego_canvas % 2 == 1):
+            self._fail("ego_canvas", "an odd integer >= 3 (blocks per side, the UAV in the centre one)")
+        sc = self.ego_scales
+        if not (
+            isinstance(sc, tuple)
+            and sc
+            and all(_is_int(v) and v >= 1 and v % 2 == 1 for v in sc)
+            and list(sc) == sorted(set(sc))
+        ):
+            self._fail("ego_scales", "increasing odd integers >= 1 (cells per block side), e.g. (1, 3, 9)")
 
     def _base_neighbourhood_size(self) -> int:
         bx, by = self.base

@@ -21,6 +21,7 @@ import numpy as np
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.draws import StepDraws
+from sb3_mets.envs.ego import EgoLayout, ego_observations
 from sb3_mets.envs.geometry import ACTION_DELTAS, ACTION_NAMES, ESCAPE_DELTAS, GridGeometry, zone_matrix
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
@@ -98,6 +99,7 @@ class METSCore:
         self.obs_layout = ObservationLayout.of(cfg)
         self.state_layout = StateLayout.of(cfg)
         self.team_layout = StateLayout.of(cfg, team=True)
+        self.ego_layout = EgoLayout.of(cfg)
 
         self.obstacles = ObstacleMaps(g, B, cfg.n_obstacles)
         self.tepm = TEPM(cfg, g, B)
@@ -306,6 +308,21 @@ class METSCore:
         if "agent_id" in sl:  # one-hot agent index (ours, off by default: docs/environment.md, "Readings of the paper")
             out[:, :, sl["agent_id"]] = np.eye(U, dtype=np.float32)
         return out
+
+    def observe(self) -> np.ndarray | dict[str, np.ndarray]:
+        """Every UAV's observation as ``obs_type`` says, (n_copies, n_uavs, ...): the flat one
+        (:meth:`observations`), with the agent-specific state images (``"dict"``), the ego observation
+        (``"ego"``), or it with the team's (``"ego_dict"``: ``state`` = own ego, then the team's mean)."""
+        kind = self.config.obs_type
+        if kind == "flat":
+            return self.observations()
+        if kind == "dict":
+            return {"obs": self.observations(), "state": self.agent_states()}
+        ego = ego_observations(self, self.ego_layout)
+        if kind == "ego":
+            return ego
+        team = np.broadcast_to(ego.mean(axis=1, keepdims=True), ego.shape)
+        return {"obs": ego, "state": np.concatenate([ego, team], axis=2)}
 
     def _fill_map_planes(self, out: np.ndarray, layout: StateLayout) -> None:
         """The planes every UAV shares (belief, entropy, known obstacles, scanned, time left, [true targets])

@@ -45,10 +45,8 @@ class METSJointEnv(gym.Env):
         self._history: list = []
 
     def _obs(self):
-        flat = self.core.observations()[0]
-        if self.config.obs_type == "flat":
-            return flat
-        return {"obs": flat, "state": self.core.agent_states()[0]}
+        obs = self.core.observe()
+        return {k: v[0] for k, v in obs.items()} if isinstance(obs, dict) else obs[0]
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

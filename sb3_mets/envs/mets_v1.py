@@ -24,7 +24,15 @@ __all__ = ["parallel_env", "raw_env", "env", "METSParallelEnv", "observation_spa
 
 
 def observation_space_for(config: METSConfig) -> spaces.Space:
-    """One UAV's observation space: a flat Box, or Dict {"obs", "state"} when ``obs_type="dict"``."""
+    """One UAV's observation space: a flat Box, or Dict {"obs", "state"} when ``obs_type="dict"``; the ego
+    observation's Box (``"ego"``), or Dict {"obs": it, "state": it beside the team's mean} (``"ego_dict"``)."""
+    if config.obs_type in ("ego", "ego_dict"):
+        ego = spaces.Box(low=0.0, high=1.0, shape=(config.ego_size,), dtype=np.float32)
+        if config.obs_type == "ego":
+            return ego
+        return spaces.Dict(
+            {"obs": ego, "state": spaces.Box(low=0.0, high=1.0, shape=(2 * config.ego_size,), dtype=np.float32)}
+        )
     flat = spaces.Box(low=-1.0, high=1.0, shape=(config.obs_size,), dtype=np.float32)
     if config.obs_type == "flat":
         return flat
@@ -122,11 +130,10 @@ class METSParallelEnv(CopyViews, ParallelEnv):
         return obs, rewards, terminations, truncations, infos
 
     def _observe(self) -> dict:
-        flat = self.core.observations()[0]
-        if self.config.obs_type == "flat":
-            return {a: flat[i] for i, a in enumerate(self.possible_agents)}
-        states = self.core.agent_states()[0]
-        return {a: {"obs": flat[i], "state": states[i]} for i, a in enumerate(self.possible_agents)}
+        obs = self.core.observe()
+        if isinstance(obs, dict):
+            return {a: {k: v[0, i] for k, v in obs.items()} for i, a in enumerate(self.possible_agents)}
+        return {a: obs[0, i] for i, a in enumerate(self.possible_agents)}
 
     def action_mask(self, agent: str) -> np.ndarray:
         """(9,) the moves ``agent`` may take without ending within ``d_safe`` of a known obstacle ("stay" always

@@ -1,0 +1,112 @@
+"""The ego observation (docs/environment.md, "The ego observation"): block means around each UAV at each scale,
+the same shape for every team and map, blind to the UAVs' order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sb3_mets.envs import METSConfig, mets_v1
+from sb3_mets.envs.ego import PLANES, SCALARS, EgoLayout
+from sb3_mets.envs.mets_v1 import observation_space_for
+
+SCENARIOS = [
+    {},
+    {"n_uavs": 2, "grid_size": (15, 15), "n_targets": 6, "n_obstacles": 8},
+    {"n_uavs": 6, "grid_size": (30, 30), "n_targets": 22, "n_obstacles": 34, "max_steps": 75},
+    {"n_uavs": 8, "grid_size": (40, 40), "n_targets": 40, "n_obstacles": 60, "max_steps": 100, "ego_scales": (1, 5)},
+    {"n_uavs": 3, "grid_size": (9, 13), "ego_canvas": 5, "base": (4, 6)},
+]
+
+
+def reference(env, u: int) -> np.ndarray:
+    """UAV ``u``'s ego observation, block by block and cell by cell."""
+    cfg, core = env.config, env.core
+    nx, ny = cfg.grid_size
+    maps = {
+        "belief": env.belief_map,
+        "entropy": core.grid(core.tepm.entropy)[0],
+        "known_obstacles": env.known_obstacles,
+        "scanned": env.scanned_mask,
+    }
+    me = tuple(env.uav_cells[u])
+    others = [tuple(c) for i, c in enumerate(env.uav_cells) if i != u]
+    K = cfg.ego_canvas
+    planes = np.zeros((len(cfg.ego_scales), len(PLANES), K, K))
+    for k, s in enumerate(cfg.ego_scales):
+        for i in range(K):
+            for j in range(K):
+                x0, y0 = me[0] + (i - K // 2) * s - s // 2, me[1] + (j - K // 2) * s - s // 2
+                cells = [(x, y) for x in range(x0, x0 + s) for y in range(y0, y0 + s) if 0 <= x < nx and 0 <= y < ny]
+                for p, name in enumerate(PLANES):
+                    if name == "on_map":
+                        planes[k, p, i, j] = len(cells) / s**2
+                    elif name == "teammates":
+                        planes[k, p, i, j] = any(c in cells for c in others)
+                    else:
+                        planes[k, p, i, j] = sum(float(maps[name][c]) for c in cells) / s**2
+    t, steps = env.step_count, cfg.max_steps
+    scalars = [
+        1 - t / steps,
+        min((steps - t) / 100, 1),
+        env.scanned_mask.mean(),
+        min(cfg.n_uavs / 8, 1),
+        min(max(nx, ny) / 40, 1),
+    ]
+    return np.concatenate([planes.ravel(), scalars])
+
+
+@pytest.mark.parametrize("kwargs", SCENARIOS)
+def test_every_block_is_the_mean_of_its_cells(kwargs):
+    env = mets_v1.parallel_env(obs_type="ego", **kwargs)
+    obs, _ = env.reset(seed=4)
+    rng = np.random.default_rng(0)
+    for step in range(12):
+        if step in (0, 11):
+            for u, agent in enumerate(env.agents):
+                np.testing.assert_allclose(obs[agent], reference(env, u), atol=1e-6)
+        obs, *_ = env.step({a: int(rng.integers(9)) for a in env.agents})
+
+
+def test_the_shape_depends_on_neither_the_team_nor_the_map():
+    sizes = {observation_space_for(METSConfig(obs_type="ego", **kw)).shape for kw in SCENARIOS[:3]}
+    assert sizes == {(EgoLayout.of(METSConfig()).size,)} == {(3 * len(PLANES) * 11 * 11 + len(SCALARS),)}
+
+
+def test_the_uavs_order_is_not_seen():
+    cells = [(3, 4), (10, 12), (15, 2)]
+    seen = []
+    for order in (cells, [cells[1], cells[0], cells[2]]):
+        env = mets_v1.parallel_env(obs_type="ego_dict")
+        env.reset(seed=2)
+        env.core.place(0, uavs=order)
+        obs = env.core.observe()
+        seen.append(obs)
+    first, swapped = seen
+    np.testing.assert_array_equal(first["obs"][0, 0], swapped["obs"][0, 1])
+    np.testing.assert_array_equal(first["obs"][0, 2], swapped["obs"][0, 2])
+    # the team's part of the state is the same for every UAV and every order
+    team = first["state"][0, :, EgoLayout.of(env.config).size :]
+    assert (team == team[0]).all() and np.array_equal(team, swapped["state"][0, :, EgoLayout.of(env.config).size :])
+
+
+def test_a_lone_uav_sees_no_teammate_and_a_full_map_at_scale_one():
+    env = mets_v1.parallel_env(obs_type="ego", n_uavs=1)
+    obs, _ = env.reset(seed=0)
+    planes = obs["uav_0"][: 3 * len(PLANES) * 121].reshape(3, len(PLANES), 11, 11)
+    assert planes[:, PLANES.index("teammates")].sum() == 0
+    on_map = planes[0, PLANES.index("on_map")]  # the UAV at the base (0, 0): the canvas's lower-left quarter is off the map
+    assert on_map[5:, 5:].all() and not on_map[:5].any() and not on_map[:, :5].any()
+
+
+@pytest.mark.parametrize(
+    "key, value, allowed",
+    [
+        ("ego_canvas", 10, "an odd integer >= 3"),
+        ("ego_scales", (3, 1), "increasing odd integers"),
+        ("ego_scales", (2,), "increasing odd"),
+    ],
+)
+def test_bad_ego_values_are_refused(key, value, allowed):
+    with pytest.raises(ValueError, match=f"{key}=.* is invalid; allowed: {allowed}"):
+        METSConfig(obs_type="ego", **{key: value})
