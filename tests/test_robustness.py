@@ -107,7 +107,8 @@ def test_interrupt_saves_and_resume_continues(algo, sig, extra, tmp_path):
 
 
 def test_a_stop_during_the_evaluation_at_a_block_end_is_evaluated_on_resume(run_cli, tmp_path, monkeypatch):
-    """Ctrl-C while the evaluation at 1,200 agent-steps runs: the model is saved at 1,200 without that evaluation;
+    """A stop (SIGTERM: a test runner started in the background may ignore Ctrl-C's SIGINT, and so would the
+    training) while the evaluation at 1,200 agent-steps runs: the model is saved at 1,200 without that evaluation;
     the resumed run evaluates that block first (a progress row at 1,200), then trains on, every block once."""
     from sb3_mets.runs import flights
 
@@ -116,7 +117,7 @@ def test_a_stop_during_the_evaluation_at_a_block_end_is_evaluated_on_resume(run_
     def stop_at_the_first_evaluation(model, *args, **kwargs):
         if not stopped:
             stopped.append(model.num_timesteps)
-            os.kill(os.getpid(), signal.SIGINT)  # the training's handler raises KeyboardInterrupt here
+            os.kill(os.getpid(), signal.SIGTERM)  # the training's handler raises KeyboardInterrupt here
         return evaluate_team(model, *args, **kwargs)
 
     monkeypatch.setattr(flights, "evaluate_team", stop_at_the_first_evaluation)
