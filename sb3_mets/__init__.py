@@ -23,6 +23,7 @@ _LAZY = {
     "STEEMAPPO": "sb3_mets.mappo",
     "GCLAMAPPO": "sb3_mets.mappo",
     "ETSMAPPO": "sb3_mets.mappo",
+    "EgoMAPPO": "sb3_mets.mappo",
     "QMIX": "sb3_mets.qmix",
     "IQL": "sb3_mets.iql",
     "MADDPG": "sb3_mets.maddpg",

@@ -111,7 +111,14 @@ class OnnxActor:
         message = scenario_mismatch(self.layout["env_config"], kwargs)
         if message is not None:
             raise ValueError(message.replace("the model", "the actor"))
-        return METSBatchEnv(n_copies, seed=seed, render_mode=render_mode, config=METSConfig.from_kwargs(**kwargs))
+        config = METSConfig.from_kwargs(**kwargs)
+        if self.layout.get("scenario_ranges"):  # an ego actor: the scenarios it was trained on
+            from sb3_mets.envs.scenarios import ScenarioRanges
+
+            problem = ScenarioRanges.of(self.layout["scenario_ranges"]).problem(config)
+            if problem is not None:
+                raise ValueError(f"{problem} (the scenarios the actor was trained on).")
+        return METSBatchEnv(n_copies, seed=seed, render_mode=render_mode, config=config)
 
     def act(self, observation, action_mask=None) -> int:
         """One UAV's move (0..8) from its flat observation; ``action_mask`` (9,): the moves allowed (an actor

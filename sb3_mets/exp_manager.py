@@ -16,7 +16,8 @@ from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mets.algos import ALGOS
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import METSConfig, make_vec_env
+from sb3_mets.envs.vec_env import vec_env_slots
 from sb3_mets.hpo import CONVERTERS, SAMPLERS, open_study, run_trial, write_study_report
 from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
 from sb3_mets.runs.errors import RunError
@@ -160,9 +161,9 @@ class METSExperimentManager(ExperimentManager):
         """rl_zoo3's progress bar and checkpoints, with ``--save-freq`` in agent-steps (rl_zoo3 divides it by the
         env copies, each of N_u slots), then the METS metrics and, instead of rl_zoo3's EvalCallback, the
         team-episode evaluation (``--eval-freq`` agent-steps; continued when the run is resumed)."""
-        slots = self.n_envs * self.n_uavs  # agent-steps per VecEnv step
+        slots = vec_env_slots(METSConfig.from_kwargs(**self.env_kwargs), self.n_envs)  # agent-steps per VecEnv step
         if self.save_freq > 0:
-            self.save_freq = max(self.save_freq // self.n_uavs, 1)
+            self.save_freq = max(self.save_freq * self.n_envs // slots, 1)
         eval_freq, self.eval_freq = self.eval_freq, -1
         super().create_callbacks()
         self.eval_freq = eval_freq

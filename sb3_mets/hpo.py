@@ -119,6 +119,7 @@ SAMPLERS = {
     "ets_mappo_conv": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
     "stee_mappo_masked": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
     "ets_mappo_masked": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
+    "ego_mappo": _sampler(lambda t: _mappo_space(t, stee=False), convert_mappo_params),
     "iql": _sampler(_q_space, convert_plain),
     "qmix": _sampler(_q_space, convert_plain),
     "maddpg": _sampler(_maddpg_space, convert_maddpg_params),

@@ -18,7 +18,7 @@ def test_make_vec_env_sets_what_the_algorithm_needs(algo):
     config = venv.mets_config.to_dict()
     assert {k: config[k] for k in needs} == needs and config["max_steps"] == 12
     obs = venv.reset()
-    assert isinstance(obs, dict) == (config["obs_type"] == "dict") and venv.num_envs == 6
+    assert isinstance(obs, dict) == (config["obs_type"] in ("dict", "ego_dict")) and venv.num_envs == 6
 
 
 def test_make_vec_env_refuses_a_contradiction_and_an_unknown_name():

@@ -85,9 +85,10 @@ def test_the_uavs_order_is_not_seen():
     first, swapped = seen
     np.testing.assert_array_equal(first["obs"][0, 0], swapped["obs"][0, 1])
     np.testing.assert_array_equal(first["obs"][0, 2], swapped["obs"][0, 2])
-    # the team's part of the state is the same for every UAV and every order
-    team = first["state"][0, :, EgoLayout.of(env.config).size :]
-    assert (team == team[0]).all() and np.array_equal(team, swapped["state"][0, :, EgoLayout.of(env.config).size :])
+    # the state, the team's mean, is the same for every UAV and every order
+    team = first["state"][0]
+    assert (team == team[0]).all() and np.allclose(team, swapped["state"][0], atol=1e-6)
+    np.testing.assert_allclose(team[0], first["obs"][0].mean(axis=0), atol=1e-6)
 
 
 def test_a_lone_uav_sees_no_teammate_and_a_full_map_at_scale_one():

@@ -25,7 +25,7 @@ __all__ = ["STEEExtractor", "StateMLPExtractor"]
 class StateMLPExtractor(BaseFeaturesExtractor):
     """The MAPPO critic's body: feature normalization (LayerNorm) of the flattened state, then an MLP.
 
-    :param observation_space: the state image space (C, N_x, N_y)
+    :param observation_space: the state space: an image (C, N_x, N_y), or a vector (the ego critic's)
     :param net_arch: hidden layer sizes (Table 1's hidden size 64: [64, 64])
     """
 
@@ -35,14 +35,16 @@ class StateMLPExtractor(BaseFeaturesExtractor):
         net_arch = list(net_arch)
         super().__init__(observation_space, features_dim=net_arch[-1])
         n_in = int(th.tensor(observation_space.shape).prod())
+        self._state_dims = len(observation_space.shape)
         self.net = nn.Sequential(nn.Flatten(), *mlp(n_in, net_arch, None, normalize_input=True))
 
     def initial_state(self, n: int, device=None) -> None:
         return None
 
     def forward(self, observations: th.Tensor, state=None, episode_starts=None):
-        """Features of (N, C, H, W), or of a sequence (T, N, C, H, W) step by step; no state."""
-        if observations.dim() == 5:
+        """Features of (N, *state shape) (an image C, H, W or a vector), or of a sequence (T, N, *state shape) step
+        by step; no state."""
+        if observations.dim() == self._state_dims + 2:
             T, N = observations.shape[:2]
             return self.net(observations.flatten(0, 1)).reshape(T, N, -1), None
         return self.net(observations), None
@@ -62,7 +64,7 @@ class STEEExtractor(BaseFeaturesExtractor):
     chunk starts so that training runs back-propagation through time on chunks of Y steps (Algorithm 1,
     line 15).
 
-    :param observation_space: the state image space (C, N_x, N_y)
+    :param observation_space: the state space: an image (C, N_x, N_y), or a vector (the ego critic's)
     :param noisy_channels: output channels of the noisy stage
     :param hidden_channels: channels of each ConvLSTM layer (two or more layers)
     :param kernel_size: ConvLSTM gate kernel size

@@ -110,7 +110,9 @@ class METSModelMixin:
         self.n_agents = n_agents if n_agents is not None else getattr(config, "n_uavs", None)
         #: the METS env id and scenario the model was made for (saved in the .zip; None for another env)
         self.env_id = None if config is None else ENV_ID
-        self.env_config = None if config is None else config.to_dict()
+        self.env_config = None if config is None else config.fixed().to_dict()
+        #: the scenario ranges it trained over (docs/environment.md, "Scenario ranges"), or None
+        self.scenario_ranges = None if config is None else config.to_dict()["scenario_ranges"]
 
     def _check_team_slots(self, what: str) -> None:
         n_envs = self.n_envs  # type: ignore[attr-defined]

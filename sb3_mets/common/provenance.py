@@ -36,6 +36,8 @@ ALGO_RECORD = "sb3_mets_algo"
 
 #: scenario keys that set the size or meaning of the observation: a model acts only where they are its own
 SHAPE_KEYS = ("grid_size", "n_uavs", "obstacle_radius", "gcla", "agent_id", "obs_type", "privileged_state")
+#: those of the ego observation (docs/environment.md, "The ego observation"), whose shape no team or map changes
+EGO_SHAPE_KEYS = ("obs_type", "ego_canvas", "ego_scales", "gcla")
 
 
 class WrongModelError(ValueError):
@@ -128,7 +130,8 @@ def scenario_mismatch(model_config: dict[str, Any] | None, asked: dict[str, Any]
         return None
     mine = METSConfig.from_kwargs(**model_config).to_dict()
     theirs = METSConfig.from_kwargs(**asked).to_dict()
-    diffs = [f"{k} {_show(mine[k])} in the model vs {_show(theirs[k])} asked" for k in SHAPE_KEYS if mine[k] != theirs[k]]
+    keys = EGO_SHAPE_KEYS if mine["obs_type"] in ("ego", "ego_dict") else SHAPE_KEYS
+    diffs = [f"{k} {_show(mine[k])} in the model vs {_show(theirs[k])} asked" for k in keys if mine[k] != theirs[k]]
     if not diffs:
         return None
     return (
@@ -145,7 +148,8 @@ def record_origin(model: Any, algo: str) -> Any:
     config = mets_config_of(getattr(model, "env", None))
     if config is not None:
         model.env_id = ENV_ID
-        model.env_config = config.to_dict()
+        model.env_config = config.fixed().to_dict()  # the scenario it flies unless told otherwise
+        model.scenario_ranges = config.to_dict()["scenario_ranges"]  # what it trained over, or None
     return model
 
 

@@ -68,6 +68,7 @@ class METSBatchEnv:
         self.core = METSCore(self.config, self.n_copies)
         self.render_mode = render_mode
         self.num_envs = self.n_copies * self.n_uavs
+        self.team_starts = np.arange(0, self.num_envs, self.n_uavs)  # each copy's first slot
         self.observation_space = observation_space_for(self.config)
         self.action_space = _action_space()
         self.reset_infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]

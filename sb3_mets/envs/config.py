@@ -67,6 +67,7 @@ class METSConfig:
     agent_id: bool = False
     ego_canvas: int = 11
     ego_scales: tuple[int, ...] = (1, 3, 9)
+    scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
         # Normalise sequences (YAML gives lists) to tuples so configs compare and hash alike.
@@ -74,6 +75,14 @@ class METSConfig:
             value = getattr(self, name)
             if isinstance(value, (list, tuple)):
                 object.__setattr__(self, name, tuple(value))
+        if self.scenario_ranges is not None:  # a mapping (YAML) or triples, held as triples
+            from sb3_mets.envs.scenarios import ScenarioRanges
+
+            try:
+                ranges = ScenarioRanges.of(self.scenario_ranges)
+            except (TypeError, ValueError) as err:
+                raise ValueError(f"METS config: {err}") from err
+            object.__setattr__(self, "scenario_ranges", ranges.as_triples())
         self._validate()
 
     # ------------------------------------------------------------------ construction
@@ -95,12 +104,18 @@ class METSConfig:
         return METSConfig.from_kwargs(**{**self.to_dict(), **changes})
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain values, suitable for YAML / JSON (tuples become lists)."""
+        """Plain values, suitable for YAML / JSON (tuples become lists; ``scenario_ranges`` a mapping)."""
         out = {}
         for name in self.keys():
             value = getattr(self, name)
             out[name] = list(value) if isinstance(value, tuple) else value
+        if self.scenario_ranges is not None:
+            out["scenario_ranges"] = {key: [low, high] for key, low, high in self.scenario_ranges}
         return out
+
+    def fixed(self) -> METSConfig:
+        """This scenario without its ``scenario_ranges`` (the one scenario an env of it flies)."""
+        return self.replace(scenario_ranges=None) if self.scenario_ranges is not None else self
 
     # ------------------------------------------------------------------ derived values
     @property
@@ -181,6 +196,11 @@ class METSConfig:
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:
             self._fail("obs_type", " or ".join(repr(t) for t in OBS_TYPES))
+        if self.scenario_ranges is not None and self.obs_type not in ("ego", "ego_dict"):
+            raise ValueError(
+                f"METS config: scenario_ranges needs an observation of one shape for every scenario; obs_type="
+                f"{self.obs_type!r} is invalid with it; allowed: 'ego', 'ego_dict'."
+            )
         if not (_is_int(self.ego_canvas) and self.ego_canvas >= 3 and self.ego_canvas % 2 == 1):
             self._fail("ego_canvas", "an odd integer >= 3 (blocks per side, the UAV in the centre one)")
         sc = self.ego_scales

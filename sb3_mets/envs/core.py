@@ -312,7 +312,7 @@ class METSCore:
     def observe(self) -> np.ndarray | dict[str, np.ndarray]:
         """Every UAV's observation as ``obs_type`` says, (n_copies, n_uavs, ...): the flat one
         (:meth:`observations`), with the agent-specific state images (``"dict"``), the ego observation
-        (``"ego"``), or it with the team's (``"ego_dict"``: ``state`` = own ego, then the team's mean)."""
+        (``"ego"``), or it with the team's (``"ego_dict"``: ``state`` = the mean of the team's ego observations)."""
         kind = self.config.obs_type
         if kind == "flat":
             return self.observations()
@@ -321,8 +321,7 @@ class METSCore:
         ego = ego_observations(self, self.ego_layout)
         if kind == "ego":
             return ego
-        team = np.broadcast_to(ego.mean(axis=1, keepdims=True), ego.shape)
-        return {"obs": ego, "state": np.concatenate([ego, team], axis=2)}
+        return {"obs": ego, "state": np.broadcast_to(ego.mean(axis=1, keepdims=True), ego.shape)}
 
     def _fill_map_planes(self, out: np.ndarray, layout: StateLayout) -> None:
         """The planes every UAV shares (belief, entropy, known obstacles, scanned, time left, [true targets])

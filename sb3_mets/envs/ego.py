@@ -54,20 +54,20 @@ class EgoLayout:
         n = int(np.prod(self.plane_shape))
         return {"planes": slice(0, n), "scalars": slice(n, n + len(SCALARS))}
 
-    @property
-    def pad(self) -> int:
-        """Cells of padding around the map that the largest scale's outer blocks reach."""
-        s = max(self.scales)
-        return (self.canvas // 2) * s + s // 2
+    def as_dict(self) -> dict[str, list[int]]:
+        """Each part's [start, stop) (what export writes into ``actor.json``)."""
+        return {name: [part.start, part.stop] for name, part in self.slices().items()}
 
 
-def _integral(planes: np.ndarray, pad: int) -> np.ndarray:
-    """Summed-area tables of the padded planes, (B, X + 2 pad + 1, Y + 2 pad + 1, P): a block's sum is four
-    look-ups, whatever its size (the largest scale's 81-cell blocks cost what a cell costs)."""
+def _integral(planes: np.ndarray) -> np.ndarray:
+    """Summed-area tables of the planes, (B, X + 1, Y + 1, P): ``table[b, i, j]`` sums the cells [0, i) × [0, j),
+    so that a block's sum is four look-ups whatever its size (the largest scale's 81-cell blocks cost what a cell
+    costs), and a block's corners clipped to [0, X] × [0, Y] sum its cells on the map."""
     B, P, X, Y = planes.shape
-    padded = np.zeros((B, X + 2 * pad + 1, Y + 2 * pad + 1, P))
-    padded[:, pad + 1 : pad + 1 + X, pad + 1 : pad + 1 + Y] = planes.transpose(0, 2, 3, 1)
-    return padded.cumsum(axis=1).cumsum(axis=2)
+    table = np.zeros((B, X + 1, Y + 1, P))
+    np.cumsum(planes.transpose(0, 2, 3, 1), axis=1, out=table[:, 1:, 1:])
+    np.cumsum(table[:, 1:, 1:], axis=2, out=table[:, 1:, 1:])
+    return table
 
 
 def ego_observations(core, layout: EgoLayout) -> np.ndarray:
@@ -88,24 +88,24 @@ def ego_observations(core, layout: EgoLayout) -> np.ndarray:
         ],
         axis=1,
     ).reshape(B, len(PLANES), nx, ny)
-    pad, K = layout.pad, layout.canvas
-    table = _integral(maps, pad)
-    rows = np.arange(B)[:, None, None, None]
-    offsets = np.arange(K) - K // 2
+    K, S, P = layout.canvas, len(layout.scales), len(PLANES)
+    table = _integral(maps).reshape(B, -1, P)  # (B, (X + 1)(Y + 1), P)
+    scales = np.array(layout.scales)
+    first = (np.arange(K) - K // 2) * scales[:, None] - scales[:, None] // 2  # (S, K) each block's first cell offset
+    # the blocks' first cells, and one past their last, clipped to the map: (B, U, S, K)
+    x0 = core.uav_xy[..., 0, None, None] + first
+    y0 = core.uav_xy[..., 1, None, None] + first
+    X0, X1 = np.clip(x0, 0, nx)[..., :, None], np.clip(x0 + scales[:, None], 0, nx)[..., :, None]
+    Y0, Y1 = np.clip(y0, 0, ny)[..., None, :], np.clip(y0 + scales[:, None], 0, ny)[..., None, :]
+    # the four corners of every block, as flat table indices, gathered at once: (4, B, U, S, K, K)
+    corners = np.stack([X1 * (ny + 1) + Y1, X0 * (ny + 1) + Y1, X1 * (ny + 1) + Y0, X0 * (ny + 1) + Y0])
+    got = table[np.arange(B)[:, None], corners.reshape(4, B, -1)]  # (4, B, U·S·K·K, P)
+    sums = (got[0] - got[1] - got[2] + got[3]).reshape(B, U, S, K, K, P).transpose(0, 1, 2, 5, 3, 4)
     teammates = PLANES.index("teammates")
-    out = np.empty((B, U, len(layout.scales), len(PLANES), K, K), dtype=np.float32)
-    for k, s in enumerate(layout.scales):
-        # the blocks' first cells in the table's coordinates (the table is shifted by pad + 1: its row 0 is zeros)
-        x0 = core.uav_xy[..., 0, None] + offsets * s - s // 2 + pad  # (B, U, K)
-        y0 = core.uav_xy[..., 1, None] + offsets * s - s // 2 + pad
-        X0, Y0 = x0[..., :, None], y0[..., None, :]
-        X1, Y1 = X0 + s, Y0 + s
-        sums = table[rows, X1, Y1] - table[rows, X0, Y1] - table[rows, X1, Y0] + table[rows, X0, Y0]  # (B, U, K, K, P)
-        sums[..., K // 2, K // 2, teammates] -= 1.0  # the UAV itself, always in its centre block
-        block = sums.transpose(0, 1, 4, 2, 3)
-        block[:, :, teammates] = block[:, :, teammates] > 0.5
-        block[:, :, :teammates] /= s * s
-        out[:, :, k] = block
+    sums[:, :, :, teammates, K // 2, K // 2] -= 1.0  # the UAV itself, always in its centre block
+    out = np.empty((B, U, S, P, K, K), dtype=np.float32)
+    out[:, :, :, :teammates] = sums[:, :, :, :teammates] / (scales * scales)[:, None, None, None]
+    out[:, :, :, teammates] = sums[:, :, :, teammates] > 0.5
     np.clip(out, 0.0, 1.0, out=out)  # the tables' differences are off by rounding (-1e-17 for an empty block)
     steps_left = cfg.max_steps - core.t
     scalars = np.stack(

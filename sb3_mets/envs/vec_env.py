@@ -27,7 +27,7 @@ from sb3_mets.envs.config import METSConfig, with_required
 from sb3_mets.envs.core import METRIC_KEYS, check_actions
 from sb3_mets.envs.mets_v1 import METSParallelEnv
 
-__all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS"]
+__all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS", "team_starts", "vec_env_slots"]
 
 #: the ways to build the VecEnv
 VEC_ENV_KINDS = ("native", "supersuit")
@@ -110,6 +110,8 @@ class METSVecMonitor(VecMonitor):
 
         super().__init__(venv, filename=None, info_keywords=METRIC_KEYS)
         self.n_agents = n_agents
+        self._starts = team_starts(venv, n_agents)
+        self._sizes = np.diff(np.append(self._starts, venv.num_envs))
         self._writer = None
         if filename is not None:  # ``append``: continue the file of an interrupted run instead of replacing it
             header = {"t_start": self.t_start, "env_id": "METS-v1"}
@@ -126,14 +128,37 @@ class METSVecMonitor(VecMonitor):
     def step_wait(self):
         obs, rewards, dones, infos = super().step_wait()
         if self._writer is not None:
-            for i in np.flatnonzero(dones[:: self.n_agents]) * self.n_agents:
-                self._writer.write_row({**infos[i]["episode"], "l": infos[i]["episode"]["l"] * self.n_agents})
+            for team in np.flatnonzero(dones[self._starts]):
+                i = self._starts[team]
+                self._writer.write_row({**infos[i]["episode"], "l": infos[i]["episode"]["l"] * int(self._sizes[team])})
         return obs, rewards, dones, infos
 
     def close(self) -> None:
         if self._writer is not None:
             self._writer.close()
         return super().close()
+
+
+def team_starts(venv, n_agents: int | None = None) -> np.ndarray:
+    """The first slot of each team (env copy) of a METS VecEnv: ``venv.team_starts`` where it has them (the
+    mixed VecEnv's teams differ in size), else every ``n_agents``-th slot (``n_agents``: the UAVs per copy,
+    read from ``venv.mets_config`` when None)."""
+    starts = getattr(venv, "team_starts", None)
+    if starts is not None:
+        return np.asarray(starts)
+    if n_agents is None:
+        n_agents = venv.mets_config.n_uavs
+    return np.arange(0, venv.num_envs, n_agents)
+
+
+def vec_env_slots(config: METSConfig, n_copies: int) -> int:
+    """The slots (UAVs) of a METS VecEnv of ``n_copies`` copies of ``config``: one team per copy, of ``n_uavs``
+    or, with ``scenario_ranges``, of the sizes the ranges give the copies."""
+    if config.scenario_ranges is None:
+        return n_copies * config.n_uavs
+    from sb3_mets.envs.scenarios import ScenarioRanges
+
+    return sum(ScenarioRanges.of(config.scenario_ranges).team_sizes(n_copies))
 
 
 def make_vec_env(
@@ -169,10 +194,19 @@ def make_vec_env(
     if vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"vec_env={vec_env!r} is invalid; allowed: {', '.join(repr(k) for k in VEC_ENV_KINDS)}.")
     given = config.to_dict() if config is not None else kwargs
-    config = config if config is not None else METSConfig.from_kwargs(**kwargs)
-    if required:
-        config = config.replace(**with_required(given, required, required_by))
-    if vec_env == "native":
+    if required:  # before the values are checked together (scenario_ranges need the ego observation)
+        config = METSConfig.from_kwargs(**with_required(given, required, required_by))
+    elif config is None:
+        config = METSConfig.from_kwargs(**kwargs)
+    if config.scenario_ranges is not None:  # a scenario drawn per episode (docs/environment.md, "Scenario ranges")
+        from sb3_mets.envs.mixed_vec_env import METSMixedVecEnv
+
+        if vec_env != "native" or render_mode is not None:
+            raise ValueError(
+                "scenario_ranges are drawn by the native VecEnv only, without rendering; allowed: vec_env='native'."
+            )
+        venv = METSMixedVecEnv(int(n_copies), config)
+    elif vec_env == "native":
         from sb3_mets.envs.native_vec_env import METSVecEnv
 
         venv = METSVecEnv(int(n_copies), config=config, render_mode=render_mode)
@@ -181,6 +215,7 @@ def make_vec_env(
         venv = ss.pettingzoo_env_to_vec_env_v1(par_env)
         venv = ss.concat_vec_envs_v1(venv, int(n_copies), num_cpus=0, base_class="gymnasium")
         venv = SuperSuitVecEnv(venv)
+        venv.team_starts = np.arange(0, venv.num_envs, config.n_uavs)
     if monitor:
         filename = None
         if monitor_dir is not None:

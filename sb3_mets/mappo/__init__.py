@@ -1,8 +1,18 @@
 """MAPPO and the paper's variants: ``mappo``, ``stee_mappo``, ``gcla_mappo``, ``ets_mappo`` (Table 5), and ours
 beside them: ``ets_mappo_conv`` (a convolutional LSFV branch in the actor), ``stee_mappo_masked`` and
-``ets_mappo_masked`` (the known-obstacle action masks): docs/environment.md, "Learners"."""
+``ets_mappo_masked`` (the known-obstacle action masks), ``ego_mappo`` (the ego observation, any team and map):
+docs/environment.md, "Learners"."""
 
-from sb3_mets.mappo.mappo import ETSMAPPO, GCLAMAPPO, MAPPO, STEEMAPPO, ETSMAPPOConv, ETSMAPPOMasked, STEEMAPPOMasked
+from sb3_mets.mappo.mappo import (
+    ETSMAPPO,
+    GCLAMAPPO,
+    MAPPO,
+    STEEMAPPO,
+    EgoMAPPO,
+    ETSMAPPOConv,
+    ETSMAPPOMasked,
+    STEEMAPPOMasked,
+)
 from sb3_mets.mappo.policies import MAPPOPolicy, MultiInputPolicy
 
 #: the four rows of Table 5 by name, and ours (docs/environment.md, "Learners")
@@ -14,6 +24,7 @@ MAPPO_VARIANTS = {
     "ets_mappo_conv": ETSMAPPOConv,
     "stee_mappo_masked": STEEMAPPOMasked,
     "ets_mappo_masked": ETSMAPPOMasked,
+    "ego_mappo": EgoMAPPO,
 }
 
 __all__ = [
@@ -24,6 +35,7 @@ __all__ = [
     "ETSMAPPOConv",
     "STEEMAPPOMasked",
     "ETSMAPPOMasked",
+    "EgoMAPPO",
     "MAPPOPolicy",
     "MultiInputPolicy",
     "MAPPO_VARIANTS",

@@ -45,6 +45,7 @@ __all__ = [
     "STEEMAPPOMasked",
     "ETSMAPPOMasked",
     "ETSMAPPOConv",
+    "EgoMAPPO",
     "actor_loss",
     "critic_loss",
     "approx_kl",
@@ -139,6 +140,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     default_lsfv_conv_channels: ClassVar[int] = 0
     #: the masked rows (``stee_mappo_masked``, ``ets_mappo_masked``) always mask the env's forbidden moves
     masked_row: ClassVar[bool] = False
+    #: this variant's ``policy_kwargs`` defaults (a config's or the caller's values go over them)
+    default_policy_kwargs: ClassVar[dict[str, Any]] = {}
 
     def __init__(
         self,
@@ -172,7 +175,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         device: th.device | str = "auto",
         _init_setup_model: bool = True,
     ) -> None:
-        policy_kwargs = dict(policy_kwargs or {})
+        policy_kwargs = {**self.default_policy_kwargs, **(policy_kwargs or {})}
         policy_kwargs.setdefault("critic_extractor_class", self.default_critic)
         if self.default_lsfv_conv_channels:
             policy_kwargs.setdefault("lsfv_conv_channels", self.default_lsfv_conv_channels)
@@ -596,3 +599,16 @@ class ETSMAPPOConv(ETSMAPPO):
 
     algo_name = "ets_mappo_conv"
     default_lsfv_conv_channels = 8
+
+
+class EgoMAPPO(MAPPO):
+    """``ego_mappo``: MAPPO on the ego observation, for any team size and map (docs/algorithms.md, "EGO-MAPPO").
+    Ours. The actor reads the UAV's ego observation (docs/environment.md, "The ego observation"); the critic, one
+    per slot (not a team critic: the teams of a mixed VecEnv differ in size), reads the mean of its team's ego
+    observations, so neither network's weights depend on the team size or the map. The known-obstacle masks are
+    on."""
+
+    algo_name = "ego_mappo"
+    env_reads = {"obs_type": "ego_dict", "gcla": False}
+    masked_row = True
+    default_policy_kwargs = {"team_critic": False}

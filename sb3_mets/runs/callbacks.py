@@ -29,10 +29,15 @@ class METSMetricsCallback(BaseCallback):
         self.n_uavs = n_uavs
         self.episodes = 0
 
+    def _on_training_start(self) -> None:
+        from sb3_mets.envs.vec_env import team_starts
+
+        self._starts = team_starts(self.training_env, self.n_uavs)
+
     def _on_step(self) -> bool:
         dones = self.locals.get("dones")
         if dones is not None:
-            self.episodes += int(np.asarray(dones)[:: self.n_uavs].sum())
+            self.episodes += int(np.asarray(dones)[self._starts].sum())
         return True
 
     def _on_rollout_end(self) -> None:
@@ -40,7 +45,8 @@ class METSMetricsCallback(BaseCallback):
         if buffer:
             for key in _LOGGED:
                 self.logger.record(f"rollout/ep_{key}_mean", float(np.mean([ep[key] for ep in buffer])))
-        self.logger.record("time/env_steps", self.model.num_timesteps // self.n_uavs)
+        # team steps: a VecEnv step is one per team (env copy) and one agent-step per slot
+        self.logger.record("time/env_steps", self.model.num_timesteps * len(self._starts) // self.training_env.num_envs)
         self.logger.record("time/episodes", self.episodes)
 
 
@@ -151,8 +157,12 @@ class METSEvalCallback(EvalCallback):
         mean_reward, std_reward = stats["episode_reward"]
         self.last_mean_reward = mean_reward
         if self.verbose >= 1:
+            from sb3_mets.envs.vec_env import team_starts
+
+            teams = len(team_starts(self.training_env, self.n_agents))  # env steps: one per team and VecEnv step
+            env_steps = self.num_timesteps * teams // self.training_env.num_envs
             print(
-                f"Eval num_timesteps={self.num_timesteps} (env steps {self.num_timesteps // self.n_agents}), "
+                f"Eval num_timesteps={self.num_timesteps} (env steps {env_steps}), "
                 f"episode_reward={mean_reward:.2f} +/- {std_reward:.2f}, "
                 f"coverage={stats['coverage_rate'][0]:.3f}, first_searches={stats['first_searches'][0]:.2f}, "
                 f"searches_again={stats['searches_again'][0]:.2f}, collisions={stats['collisions'][0]:.2f}"

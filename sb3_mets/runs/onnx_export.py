@@ -10,20 +10,22 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["export_actor", "sample_observations", "actor_of"]
+__all__ = ["export_actor", "sample_observations", "actor_of", "actor_obs_type"]
 
 
 def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) -> tuple[str, str]:
     """Write ``out`` (ONNX) and its layout JSON beside it (both atomically); returns their paths.
 
     The layout's ``env_id`` and ``env_config`` describe the env the actor reads: the model's scenario with the
-    flat observation (``obs_type="flat"``), what :meth:`sb3_mets.deploy.OnnxActor.make_env` builds."""
+    observation its actor reads (``obs_type`` "flat", or "ego" for an ego model), what
+    :meth:`sb3_mets.deploy.OnnxActor.make_env` builds; ``scenario_ranges``: what an ego model trained over."""
     import torch as th
 
     from sb3_mets.common.io import atomic_open, write_json
     from sb3_mets.deploy import LAYOUT_FORMAT
     from sb3_mets.envs import METSConfig
     from sb3_mets.envs.core import ACTION_DELTAS, ACTION_NAMES
+    from sb3_mets.envs.ego import EgoLayout
     from sb3_mets.envs.layout import ObservationLayout
     from sb3_mets.envs.registration import ENV_ID
     from sb3_mets.version import __version__
@@ -31,7 +33,7 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
     policy = model.policy
     module, obs_size, output_kind = actor_of(policy, algo)
     module.eval()
-    config = METSConfig.from_kwargs(**{**env_kwargs, "obs_type": "flat"})  # the actor reads the flat observation
+    config = METSConfig.from_kwargs(**{**env_kwargs, "obs_type": actor_obs_type(env_kwargs), "scenario_ranges": None})
     dummy = th.zeros(1, obs_size, dtype=th.float32)
     buf = io.BytesIO()
     with warnings.catch_warnings():  # the TorchScript exporter: no onnxscript needed (torch's newer exporter needs it)
@@ -62,13 +64,20 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
             {"index": i, "name": n, "dx": int(d[0]), "dy": int(d[1])}
             for i, (n, d) in enumerate(zip(ACTION_NAMES, ACTION_DELTAS))
         ],
-        "observation_layout": ObservationLayout.of(config).as_dict(),
+        "observation_layout": (EgoLayout if config.obs_type == "ego" else ObservationLayout).of(config).as_dict(),
         "env_id": ENV_ID,
         "env_config": config.to_dict(),
+        "scenario_ranges": getattr(model, "scenario_ranges", None),
     }
     json_path = os.path.splitext(out)[0] + ".json"
     write_json(json_path, layout)
     return out, json_path
+
+
+def actor_obs_type(env_kwargs: dict[str, Any]) -> str:
+    """The observation a decentralized actor reads: the ego one for a model on ``"ego"``/``"ego_dict"``, else the
+    flat one (a ``"dict"`` model's actor reads its ``"obs"``, the flat vector)."""
+    return "ego" if env_kwargs.get("obs_type") in ("ego", "ego_dict") else "flat"
 
 
 def actor_of(policy: Any, algo: str):
@@ -96,10 +105,11 @@ def actor_of(policy: Any, algo: str):
 
 
 def sample_observations(env_kwargs: dict[str, Any], n: int, seed: int = 0) -> np.ndarray:
-    """``n`` flat observations of random-policy episodes of the scenario."""
+    """``n`` observations, as the actor reads them (:func:`actor_obs_type`), of random-policy episodes of the
+    scenario."""
     from sb3_mets.envs import mets_v1
 
-    kwargs = {**env_kwargs, "obs_type": "flat"}
+    kwargs = {**env_kwargs, "obs_type": actor_obs_type(env_kwargs), "scenario_ranges": None}
     env = mets_v1.parallel_env(**kwargs)
     rng = np.random.default_rng(seed)
     out, episode = [], 0

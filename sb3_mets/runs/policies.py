@@ -10,6 +10,7 @@ from typing import Any
 from sb3_mets.algos import ALGOS, PLANNERS, env_needs
 from sb3_mets.common.provenance import WrongModelError, check_model, scenario_mismatch
 from sb3_mets.envs import EnvVersionError, METSConfig
+from sb3_mets.envs.scenarios import ScenarioRanges
 from sb3_mets.runs.errors import RunError
 from sb3_mets.runs.files import read_run_config
 
@@ -48,9 +49,14 @@ def load_policy(algo: str, model_path: str | None, env_kwargs: dict[str, Any], s
         raise
     # the scenario: the one saved in the model (else its run's), updated by the caller's values
     base = getattr(model, "env_config", None) or run_kwargs
-    kwargs = {**base, **env_kwargs, **env_needs(algo)}
-    METSConfig.from_kwargs(**kwargs)
+    ranges = getattr(model, "scenario_ranges", None) or base.get("scenario_ranges")
+    kwargs = {**{k: v for k, v in base.items() if k != "scenario_ranges"}, **env_kwargs, **env_needs(algo)}
+    config = METSConfig.from_kwargs(**kwargs)
     message = scenario_mismatch(getattr(model, "env_config", None), kwargs)
     if message is not None:
         raise RunError(f"{model_path}: {message}")
+    if ranges is not None and config.scenario_ranges is None:  # trained over ranges: flies one scenario in them
+        problem = ScenarioRanges.of(ranges).problem(config)
+        if problem is not None:
+            raise RunError(f"{model_path}: {problem} (the scenarios it was trained on).")
     return model, kwargs

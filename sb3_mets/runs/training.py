@@ -128,7 +128,8 @@ def merged_env_kwargs(algo: str, given: tuple[dict | str, ...], eval_given: dict
         merged = with_required({k: v for kwargs in layers for k, v in kwargs.items()}, needs, f"--algo {algo}")
     except ValueError as err:
         raise RunError(str(err)) from err
-    eval_kwargs = {**merged, **(eval_given or {}), **needs}
+    # the evaluation flies one scenario: the ranges' base values, or --eval-env-kwargs
+    eval_kwargs = {**{k: v for k, v in merged.items() if k != "scenario_ranges"}, **(eval_given or {}), **needs}
     for kwargs in (merged, eval_kwargs):
         try:
             config = METSConfig.from_kwargs(**kwargs)

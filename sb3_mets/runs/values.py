@@ -20,6 +20,8 @@ def _parse_value(text: str) -> Any:
         return ast.literal_eval(text)
     except (ValueError, SyntaxError):
         pass
+    if text.lstrip().startswith("dict("):  # ``dict(key=literal, ...)``: the string, for the key's reader
+        return text
     try:
         value = yaml.safe_load(text)
     except yaml.YAMLError as err:
