@@ -52,6 +52,7 @@ def reference(env, u: int) -> np.ndarray:
         env.scanned_mask.mean(),
         min(cfg.n_uavs / 8, 1),
         min(max(nx, ny) / 40, 1),
+        u / max(cfg.n_uavs - 1, 1),
     ]
     return np.concatenate([planes.ravel(), scalars])
 
@@ -73,7 +74,7 @@ def test_the_shape_depends_on_neither_the_team_nor_the_map():
     assert sizes == {(EgoLayout.of(METSConfig()).size,)} == {(3 * len(PLANES) * 11 * 11 + len(SCALARS),)}
 
 
-def test_the_uavs_order_is_not_seen():
+def test_the_uavs_order_is_seen_only_as_their_rank():
     cells = [(3, 4), (10, 12), (15, 2)]
     seen = []
     for order in (cells, [cells[1], cells[0], cells[2]]):
@@ -83,8 +84,9 @@ def test_the_uavs_order_is_not_seen():
         obs = env.core.observe()
         seen.append(obs)
     first, swapped = seen
-    np.testing.assert_array_equal(first["obs"][0, 0], swapped["obs"][0, 1])
+    np.testing.assert_array_equal(first["obs"][0, 0, :-1], swapped["obs"][0, 1, :-1])  # all but the rank
     np.testing.assert_array_equal(first["obs"][0, 2], swapped["obs"][0, 2])
+    assert first["obs"][0, :, -1].tolist() == [0.0, 0.5, 1.0]
     # the state, the team's mean, is the same for every UAV and every order
     team = first["state"][0]
     assert (team == team[0]).all() and np.allclose(team, swapped["state"][0], atol=1e-6)

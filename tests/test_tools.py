@@ -113,6 +113,28 @@ def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatc
     assert hp["critic_epochs"] == 2 and hp["n_envs"] == 4 and hp["n_epochs"] == 5 and "n_timesteps" not in hp
 
 
+def test_train_benchmark_times_a_ranges_learner_on_its_ranges_and_on_the_default_scenario(monkeypatch, capsys):
+    import sb3_mets.runs.bench_train as bench
+
+    calls = []
+
+    def fake_run(algo, seed, rollouts, kind, hyperparams=None):
+        ranges = ((hyperparams or {}).get("env_kwargs") or {"scenario_ranges": "the config's"})["scenario_ranges"]
+        calls.append((algo, kind, ranges is not None))
+        return (1000.0 if algo == "ego_mappo" else 1600.0), 1.0, 0.5
+
+    monkeypatch.setattr(bench, "_train_run", fake_run)
+    rows = bench.run_train_benchmarks({}, 1.0, 1, algos=("stee_mappo_masked", "ego_mappo"))
+    assert [r["path"] for r in rows] == [
+        "stee_mappo_masked/supersuit",
+        "stee_mappo_masked/native",
+        "ego_mappo/native/ranges",
+        "ego_mappo/native/default scenario",
+    ]
+    assert ("ego_mappo", "supersuit", True) not in calls and ("ego_mappo", "native", False) in calls
+    assert "ego_mappo on the default scenario / stee_mappo_masked: 0.62x" in capsys.readouterr().out
+
+
 def test_benchmark_rejects_unknown_algo(run_cli):
     code, _, err = run_cli("sb3_mets.benchmark", "train", "--algo", "dqn")
     assert code == 2 and "--algo 'dqn' is unknown" in err

@@ -4,12 +4,12 @@ neither the team size nor the map size.
 Around the UAV, a ``canvas × canvas`` grid of blocks at each of a few scales (blocks of ``s × s`` cells, the
 UAV in the centre block), six planes per scale, each a block's mean (``PLANES``), then a few scalars
 (``SCALARS``). At scales 1, 3 and 9 on an 11-block canvas it sees its own 11 × 11 cells one by one, and 99 × 99
-cells (any map up to that side, from anywhere on it) in blocks of 81. There is no agent id and no list of
-teammates: the others are a plane.
+cells (any map up to that side, from anywhere on it) in blocks of 81. There is no one-hot agent id and no list
+of teammates: the others are a plane, and the UAV's rank in its team one scalar.
 
 >>> from sb3_mets.envs import METSConfig
 >>> EgoLayout.of(METSConfig(obs_type="ego")).size
-2183
+2184
 """
 
 from __future__ import annotations
@@ -24,8 +24,9 @@ __all__ = ["EgoLayout", "ego_observations", "PLANES", "SCALARS"]
 #: the map, and whether a teammate is in the block (0 or 1; the UAV itself not counted)
 PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "teammates")
 #: the time left (1 − t / max_steps), the steps left / 100 (at most 1), the share of the map scanned, the team
-#: size / 8 (at most 1) and the map's longer side / 40 (at most 1)
-SCALARS = ("time_left", "steps_left", "coverage", "team_size", "map_side")
+#: size / 8 (at most 1), the map's longer side / 40 (at most 1), and the UAV's rank in its team, i / (N_u − 1)
+#: (0 for a lone UAV): UAVs on one cell see the same planes, and a deterministic policy would move them as one
+SCALARS = ("time_left", "steps_left", "coverage", "team_size", "map_side", "rank")
 
 
 @dataclass(frozen=True)
@@ -118,4 +119,6 @@ def ego_observations(core, layout: EgoLayout) -> np.ndarray:
         ],
         axis=1,
     ).astype(np.float32)
-    return np.concatenate([out.reshape(B, U, -1), np.broadcast_to(scalars[:, None, :], (B, U, len(SCALARS)))], axis=2)
+    rank = np.broadcast_to((np.arange(U) / max(U - 1, 1)).astype(np.float32)[None, :, None], (B, U, 1))
+    team = np.broadcast_to(scalars[:, None, :], (B, U, len(SCALARS) - 1))
+    return np.concatenate([out.reshape(B, U, -1), team, rank], axis=2)

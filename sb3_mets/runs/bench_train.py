@@ -117,6 +117,9 @@ def run_train_benchmarks(
     rows = []
     kinds = ("supersuit", "native")
     for algo in algos:
+        if (_zoo_hyperparams(algo, hyperparams).get("env_kwargs") or {}).get("scenario_ranges") is not None:
+            rows += _scenario_ranges_rows(algo, repeats, hyperparams)
+            continue
         runs = _alternating_train_runs(algo, repeats, 2, kinds, hyperparams)
         copies = _zoo_hyperparams(algo, hyperparams).get("n_envs", 1)
         for kind in kinds:
@@ -147,6 +150,43 @@ def run_train_benchmarks(
             f"neighbouring runs: median {statistics.median(pairs):.2f}x, {pairs[0]:.2f}-{pairs[-1]:.2f}x); with a native "
             f"env that cost nothing at most {ss['seconds'] / learner:.2f}x (Amdahl: the learner's share bounds it)"
         )
+    by_path = {row["path"]: row["agent_steps_per_s"] for row in rows}
+    masked = by_path.get("stee_mappo_masked/native")
+    for path, rate in by_path.items():
+        if masked and path.endswith("/native/default scenario"):
+            print(f"  {path.split('/')[0]} on the default scenario / stee_mappo_masked: {rate / masked:.2f}x")
+    return rows
+
+
+def _scenario_ranges_rows(algo: str, repeats: int, hyperparams: dict | None) -> list[dict]:
+    """A learner trained over scenario ranges (the native VecEnv only: the SuperSuit path draws none), timed on
+    its config's ranges and on the default scenario (ranges off), runs alternating."""
+    config = _zoo_hyperparams(algo, hyperparams)
+    default = {**(hyperparams or {}), "env_kwargs": {**config["env_kwargs"], "scenario_ranges": None}}
+    settings = {"ranges": hyperparams, "default scenario": default}
+    runs: dict[str, list] = {name: [] for name in settings}
+    for r in range(repeats + 1):
+        for name, hp in settings.items():
+            run = _train_run(algo, r, 2, "native", hp)
+            if r:
+                runs[name].append(run)
+    rows = []
+    for name in settings:
+        rates = [run[0] for run in runs[name]]
+        total, env = (statistics.median(run[i] for run in runs[name]) for i in (1, 2))
+        row = {
+            "benchmark": "train",
+            "path": f"{algo}/native/{name}",
+            "copies": config.get("n_envs", 1),
+            "agent_steps_per_s": statistics.median(rates),
+            "repeats": rates,
+            "seconds": total,
+            "env_seconds": env,
+        }
+        rows.append(row)
+        print_row(row)
+        learner = total - env
+        print(f"      of {total:.2f} s per run: env steps {env:.2f} s, the learner (acting, buffer, updates) {learner:.2f} s")
     return rows
 
 
