@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sb3_mets.envs import METSConfig, mets_v1
-from sb3_mets.envs.ego import PLANES, SCALARS, EgoLayout
+from sb3_mets.envs.ego import PLANES, SCALARS, TEAM_PLANES, EgoLayout
 from sb3_mets.envs.mets_v1 import observation_space_for
 
 SCENARIOS = [
@@ -69,9 +69,51 @@ def test_every_block_is_the_mean_of_its_cells(kwargs):
         obs, *_ = env.step({a: int(rng.integers(9)) for a in env.agents})
 
 
+def team_reference(env) -> np.ndarray:
+    """The team map, block by block and cell by cell."""
+    cfg, core = env.config, env.core
+    nx, ny = cfg.grid_size
+    K = cfg.ego_canvas
+    s = -(-max(nx, ny) // K)
+    maps = {
+        "belief": env.belief_map,
+        "entropy": core.grid(core.tepm.entropy)[0],
+        "known_obstacles": env.known_obstacles,
+        "scanned": env.scanned_mask,
+    }
+    uavs = [tuple(c) for c in env.uav_cells]
+    planes = np.zeros((len(TEAM_PLANES), K, K))
+    for i in range(K):
+        for j in range(K):
+            x0, y0 = i * s + (nx - K * s) // 2, j * s + (ny - K * s) // 2
+            cells = [(x, y) for x in range(x0, x0 + s) for y in range(y0, y0 + s) if 0 <= x < nx and 0 <= y < ny]
+            for p, name in enumerate(TEAM_PLANES):
+                if name == "on_map":
+                    planes[p, i, j] = len(cells) / s**2
+                elif name == "uavs":
+                    planes[p, i, j] = sum(u in cells for u in uavs) / len(uavs)
+                else:
+                    planes[p, i, j] = sum(float(maps[name][c]) for c in cells) / s**2
+    return np.concatenate([planes.ravel(), reference(env, 0)[-len(SCALARS) : -1]])
+
+
+@pytest.mark.parametrize("kwargs", SCENARIOS)
+def test_the_team_map_holds_the_whole_map_in_blocks(kwargs):
+    env = mets_v1.parallel_env(obs_type="ego_dict", **kwargs)
+    obs, _ = env.reset(seed=6)
+    rng = np.random.default_rng(1)
+    for _ in range(9):
+        obs, *_ = env.step({a: int(rng.integers(9)) for a in env.agents})
+    for agent in env.agents:
+        np.testing.assert_allclose(obs[agent]["state"], team_reference(env), atol=1e-6)
+        np.testing.assert_allclose(obs[agent]["obs"], reference(env, env.agent_name_mapping[agent]), atol=1e-6)
+
+
 def test_the_shape_depends_on_neither_the_team_nor_the_map():
     sizes = {observation_space_for(METSConfig(obs_type="ego", **kw)).shape for kw in SCENARIOS[:3]}
     assert sizes == {(EgoLayout.of(METSConfig()).size,)} == {(3 * len(PLANES) * 11 * 11 + len(SCALARS),)}
+    states = {observation_space_for(METSConfig(obs_type="ego_dict", **kw))["state"].shape for kw in SCENARIOS[:3]}
+    assert states == {(len(TEAM_PLANES) * 11 * 11 + len(SCALARS) - 1,)}
 
 
 def test_the_uavs_order_is_seen_only_as_their_rank():
@@ -87,10 +129,9 @@ def test_the_uavs_order_is_seen_only_as_their_rank():
     np.testing.assert_array_equal(first["obs"][0, 0, :-1], swapped["obs"][0, 1, :-1])  # all but the rank
     np.testing.assert_array_equal(first["obs"][0, 2], swapped["obs"][0, 2])
     assert first["obs"][0, :, -1].tolist() == [0.0, 0.5, 1.0]
-    # the state, the team's mean, is the same for every UAV and every order
+    # the state, the team's map, is the same for every UAV and every order
     team = first["state"][0]
-    assert (team == team[0]).all() and np.allclose(team, swapped["state"][0], atol=1e-6)
-    np.testing.assert_allclose(team[0], first["obs"][0].mean(axis=0), atol=1e-6)
+    assert (team == team[0]).all() and np.array_equal(team, swapped["state"][0])
 
 
 def test_a_lone_uav_sees_no_teammate_and_a_full_map_at_scale_one():

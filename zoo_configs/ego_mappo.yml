@@ -1,5 +1,5 @@
-# EGO-MAPPO: MAPPO on the ego observation with the known-obstacle masks, its critic on the mean of the team's ego
-# observations (docs/algorithms.md, "EGO-MAPPO"). Ours. One training flies every scenario of
+# EGO-MAPPO: MAPPO on the ego observation with the known-obstacle masks, its critic on the team map (docs/algorithms.md,
+# "EGO-MAPPO"). Ours. One training flies every scenario of
 # scenario_ranges (docs/environment.md, "Scenario ranges"): the env copies take the team sizes 2..8 in turn, and the
 # copies of a size draw their map side (15..40, with the paper's densities of targets and obstacles and its steps
 # per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. Its evaluations during

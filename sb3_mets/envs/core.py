@@ -21,7 +21,7 @@ import numpy as np
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.draws import StepDraws
-from sb3_mets.envs.ego import EgoLayout, ego_observations
+from sb3_mets.envs.ego import EgoLayout, ego_observations, map_table, team_map
 from sb3_mets.envs.geometry import ACTION_DELTAS, ACTION_NAMES, ESCAPE_DELTAS, GridGeometry, zone_matrix
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
@@ -312,16 +312,19 @@ class METSCore:
     def observe(self) -> np.ndarray | dict[str, np.ndarray]:
         """Every UAV's observation as ``obs_type`` says, (n_copies, n_uavs, ...): the flat one
         (:meth:`observations`), with the agent-specific state images (``"dict"``), the ego observation
-        (``"ego"``), or it with the team's (``"ego_dict"``: ``state`` = the mean of the team's ego observations)."""
+        (``"ego"``), or it with the team's map (``"ego_dict"``: ``state`` = :func:`~sb3_mets.envs.ego.team_map`, the
+        same for every UAV of a copy)."""
         kind = self.config.obs_type
         if kind == "flat":
             return self.observations()
         if kind == "dict":
             return {"obs": self.observations(), "state": self.agent_states()}
-        ego = ego_observations(self, self.ego_layout)
+        table = map_table(self)
+        ego = ego_observations(self, self.ego_layout, table)
         if kind == "ego":
             return ego
-        return {"obs": ego, "state": np.broadcast_to(ego.mean(axis=1, keepdims=True), ego.shape)}
+        team = team_map(self, self.ego_layout, table)
+        return {"obs": ego, "state": np.broadcast_to(team[:, None, :], (*ego.shape[:2], team.shape[1]))}
 
     def _fill_map_planes(self, out: np.ndarray, layout: StateLayout) -> None:
         """The planes every UAV shares (belief, entropy, known obstacles, scanned, time left, [true targets])

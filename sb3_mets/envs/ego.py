@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["EgoLayout", "ego_observations", "PLANES", "SCALARS"]
+__all__ = ["EgoLayout", "ego_observations", "map_table", "team_map", "PLANES", "SCALARS", "TEAM_PLANES"]
 
 #: per scale, the mean over each block of: b, H(b) (bits), known obstacles, cells scanned this episode, cells on
 #: the map, and whether a teammate is in the block (0 or 1; the UAV itself not counted)
@@ -27,6 +27,10 @@ PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "teammate
 #: size / 8 (at most 1), the map's longer side / 40 (at most 1), and the UAV's rank in its team, i / (N_u − 1)
 #: (0 for a lone UAV): UAVs on one cell see the same planes, and a deterministic policy would move them as one
 SCALARS = ("time_left", "steps_left", "coverage", "team_size", "map_side", "rank")
+
+
+#: the team map's planes: as PLANES, with the share of the team in each block in place of the teammates
+TEAM_PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "uavs")
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,11 @@ class EgoLayout:
         c, h, w = self.plane_shape
         return c * h * w + len(SCALARS)
 
+    @property
+    def team_size(self) -> int:
+        """Length of the team map (:func:`team_map`): its planes, then the scalars but the rank."""
+        return len(TEAM_PLANES) * self.canvas * self.canvas + len(SCALARS) - 1
+
     def slices(self) -> dict[str, slice]:
         n = int(np.prod(self.plane_shape))
         return {"planes": slice(0, n), "scalars": slice(n, n + len(SCALARS))}
@@ -71,26 +80,67 @@ def _integral(planes: np.ndarray) -> np.ndarray:
     return table
 
 
-def ego_observations(core, layout: EgoLayout) -> np.ndarray:
-    """The ego observation of every UAV of ``core`` (a :class:`~sb3_mets.envs.core.METSCore`), (n_copies, n_uavs,
-    ``layout.size``) float32, in the parts of :class:`EgoLayout`."""
-    B, U, C, nx, ny = core.n_copies, core.n_uavs, core.n_cells, core.nx, core.ny
-    cfg, tepm = core.config, core.tepm
+def _map_planes(core) -> np.ndarray:
+    """(n_copies, planes, N_x, N_y): b, H(b), known obstacles, scanned, on the map, UAVs per cell."""
+    B, U, C = core.n_copies, core.n_uavs, core.n_cells
+    tepm = core.tepm
     uavs = np.zeros((B, C))
     np.add.at(uavs, (np.repeat(np.arange(B), U), core.uav_cell.reshape(-1)), 1.0)
-    maps = np.stack(
+    planes = [tepm.belief[:, :C], tepm.entropy[:, :C], core.obstacles.known[:, :C], tepm.scanned[:, :C], np.ones((B, C)), uavs]
+    return np.stack(planes, axis=1).reshape(B, len(PLANES), core.nx, core.ny)
+
+
+def _scalars(core) -> np.ndarray:
+    """(n_copies, 5): the scalars every UAV of a team shares (SCALARS but the rank)."""
+    B, U, nx, ny, cfg = core.n_copies, core.n_uavs, core.nx, core.ny, core.config
+    return np.stack(
         [
-            tepm.belief[:, :C],
-            tepm.entropy[:, :C],
-            core.obstacles.known[:, :C],
-            tepm.scanned[:, :C],
-            np.ones((B, C)),
-            uavs,
+            1.0 - core.t / cfg.max_steps,
+            np.minimum((cfg.max_steps - core.t) / 100.0, 1.0),
+            core.tepm.scanned[:, : core.n_cells].mean(axis=1),
+            np.full(B, min(U / 8.0, 1.0)),
+            np.full(B, min(max(nx, ny) / 40.0, 1.0)),
         ],
         axis=1,
-    ).reshape(B, len(PLANES), nx, ny)
+    ).astype(np.float32)
+
+
+def map_table(core) -> np.ndarray:
+    """The summed-area tables of a core's map planes, (n_copies, (N_x + 1)(N_y + 1), planes): what the ego
+    observation and the team map both read (computed once a step for both)."""
+    return _integral(_map_planes(core)).reshape(core.n_copies, -1, len(PLANES))
+
+
+def team_map(core, layout: EgoLayout, table: np.ndarray | None = None) -> np.ndarray:
+    """The team's map on one canvas, (n_copies, ``layout.team_size``) float32: the whole map in ``canvas ×
+    canvas`` blocks of s × s cells, s = ⌈longer side / canvas⌉, centred on the map; per block the means of
+    TEAM_PLANES (``uavs``: the share of the team in the block), then the team's scalars. A centralized critic's
+    input of one shape for any team and map, blind to the UAVs' order (docs/environment.md, "The ego
+    observation")."""
+    B, U, nx, ny, K = core.n_copies, core.n_uavs, core.nx, core.ny, layout.canvas
+    P = len(TEAM_PLANES)
+    s = -(-max(nx, ny) // K)
+    table = map_table(core) if table is None else table
+    x0 = np.arange(K) * s + (nx - K * s) // 2  # the blocks' first cells, the canvas centred on the map
+    y0 = np.arange(K) * s + (ny - K * s) // 2
+    X0, X1 = np.clip(x0, 0, nx)[:, None], np.clip(x0 + s, 0, nx)[:, None]
+    Y0, Y1 = np.clip(y0, 0, ny)[None, :], np.clip(y0 + s, 0, ny)[None, :]
+    corners = np.stack([X1 * (ny + 1) + Y1, X0 * (ny + 1) + Y1, X1 * (ny + 1) + Y0, X0 * (ny + 1) + Y0]).reshape(4, -1)
+    got = table[:, corners]  # (B, 4, K·K, P)
+    sums = (got[:, 0] - got[:, 1] - got[:, 2] + got[:, 3]).reshape(B, K, K, P).transpose(0, 3, 1, 2)
+    planes = np.empty((B, P, K, K), dtype=np.float32)
+    planes[:, :-1] = sums[:, :-1] / (s * s)
+    planes[:, -1] = sums[:, -1] / U
+    np.clip(planes, 0.0, 1.0, out=planes)  # the tables' differences are off by rounding
+    return np.concatenate([planes.reshape(B, -1), _scalars(core)], axis=1)
+
+
+def ego_observations(core, layout: EgoLayout, table: np.ndarray | None = None) -> np.ndarray:
+    """The ego observation of every UAV of ``core`` (a :class:`~sb3_mets.envs.core.METSCore`), (n_copies, n_uavs,
+    ``layout.size``) float32, in the parts of :class:`EgoLayout`."""
+    B, U, nx, ny = core.n_copies, core.n_uavs, core.nx, core.ny
     K, S, P = layout.canvas, len(layout.scales), len(PLANES)
-    table = _integral(maps).reshape(B, -1, P)  # (B, (X + 1)(Y + 1), P)
+    table = map_table(core) if table is None else table  # (B, (X + 1)(Y + 1), P)
     scales = np.array(layout.scales)
     first = (np.arange(K) - K // 2) * scales[:, None] - scales[:, None] // 2  # (S, K) each block's first cell offset
     # the blocks' first cells, and one past their last, clipped to the map: (B, U, S, K)
@@ -108,17 +158,7 @@ def ego_observations(core, layout: EgoLayout) -> np.ndarray:
     out[:, :, :, :teammates] = sums[:, :, :, :teammates] / (scales * scales)[:, None, None, None]
     out[:, :, :, teammates] = sums[:, :, :, teammates] > 0.5
     np.clip(out, 0.0, 1.0, out=out)  # the tables' differences are off by rounding (-1e-17 for an empty block)
-    steps_left = cfg.max_steps - core.t
-    scalars = np.stack(
-        [
-            1.0 - core.t / cfg.max_steps,
-            np.minimum(steps_left / 100.0, 1.0),
-            tepm.scanned[:, :C].mean(axis=1),
-            np.full(B, min(U / 8.0, 1.0)),
-            np.full(B, min(max(nx, ny) / 40.0, 1.0)),
-        ],
-        axis=1,
-    ).astype(np.float32)
+    scalars = _scalars(core)
     rank = np.broadcast_to((np.arange(U) / max(U - 1, 1)).astype(np.float32)[None, :, None], (B, U, 1))
     team = np.broadcast_to(scalars[:, None, :], (B, U, len(SCALARS) - 1))
     return np.concatenate([out.reshape(B, U, -1), team, rank], axis=2)

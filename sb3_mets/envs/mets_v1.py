@@ -18,6 +18,7 @@ from pettingzoo import ParallelEnv
 
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import CopyViews, METSCore
+from sb3_mets.envs.ego import EgoLayout
 from sb3_mets.envs.layout import StateLayout
 
 __all__ = ["parallel_env", "raw_env", "env", "METSParallelEnv", "observation_space_for", "state_space_for"]
@@ -25,12 +26,13 @@ __all__ = ["parallel_env", "raw_env", "env", "METSParallelEnv", "observation_spa
 
 def observation_space_for(config: METSConfig) -> spaces.Space:
     """One UAV's observation space: a flat Box, or Dict {"obs", "state"} when ``obs_type="dict"``; the ego
-    observation's Box (``"ego"``), or Dict {"obs": it, "state": the team's mean of it} (``"ego_dict"``)."""
+    observation's Box (``"ego"``), or Dict {"obs": it, "state": the team's map} (``"ego_dict"``)."""
     if config.obs_type in ("ego", "ego_dict"):
         ego = spaces.Box(low=0.0, high=1.0, shape=(config.ego_size,), dtype=np.float32)
         if config.obs_type == "ego":
             return ego
-        return spaces.Dict({"obs": ego, "state": ego})
+        team = spaces.Box(low=0.0, high=1.0, shape=(EgoLayout.of(config).team_size,), dtype=np.float32)
+        return spaces.Dict({"obs": ego, "state": team})
     flat = spaces.Box(low=-1.0, high=1.0, shape=(config.obs_size,), dtype=np.float32)
     if config.obs_type == "flat":
         return flat

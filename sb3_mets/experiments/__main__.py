@@ -1,11 +1,16 @@
-"""Run the paper's protocol (docs/usage.md, "Reproducing the paper"; docs/scaling.md for Ray).
+"""Run the paper's protocol (docs/usage.md, "Reproducing the paper"; docs/scaling.md for Ray), or the
+generalization protocol (docs/usage.md, "Generalization beyond the paper").
 
     python -m sb3_mets.experiments paper [--budget 6000000] [--seeds 1 2 3] [--algos ...] [--planners ...]
         [--out experiments/paper] [--episodes 20] [--eval-seed 1000] [--workers 1] [--eval-freq N]
         [--no-train] [-params key:value ...] [--ray-address auto|HOST:PORT|local]
 
-Trains every algorithm with every seed, tests the models, and writes ``OUT/tables``, ``OUT/figures`` and
-``OUT/report.md``. Run it again to resume; ``--no-train`` makes the tables from the finished trainings.
+    python -m sb3_mets.experiments generalize [--budget 6000000] [--seeds 1 2 3] [--out trained_agents] [--no-train]
+
+``paper`` trains every algorithm with every seed, tests the models, and writes ``OUT/tables``, ``OUT/figures`` and
+``OUT/report.md``; ``generalize`` trains ego_mappo and flies it, the planners and the paper's learners finished in
+OUT on a grid of scenarios (``OUT/tables/generalize_*``). Run either again to resume; ``--no-train`` makes the
+tables from the finished trainings.
 """
 
 from __future__ import annotations
@@ -42,6 +47,18 @@ def build_parser() -> argparse.ArgumentParser:
     no_train = "start or resume no training: tables and figures from the trainings already finished"
     p.add_argument("--no-train", action="store_true", help=no_train)
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
+    g = sub.add_parser("generalize", help="ego_mappo trained, every learner and planner flown on a grid of scenarios")
+    g.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training of ego_mappo")
+    g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds")
+    g.add_argument("--planners", nargs="*", default=None, help=f"planners flown; allowed: {', '.join(PLANNERS)}")
+    g.add_argument("--out", default="experiments/generalize", help="output folder (trained_agents: beside the paper's)")
+    g.add_argument("--episodes", type=int, default=20, help="test episodes per model and cell")
+    g.add_argument("--eval-seed", type=int, default=1000, help="seed of the first test episode")
+    g.add_argument("--workers", type=int, default=1, help="trainings at once")
+    g.add_argument("--eval-freq", type=int, default=None, help="agent-steps between evaluations in training")
+    g.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation in training")
+    g.add_argument("--no-train", action="store_true", help=no_train)
+    g.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     return parser
 
 
@@ -58,6 +75,13 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     set_torch_threads(TORCH_THREADS)  # the evaluations run in this process; each training is a subprocess
     try:
+        if args.command == "generalize":
+            from sb3_mets.experiments.generalize import run_generalize
+
+            names = ("budget", "seeds", "planners", "episodes", "eval_seed", "workers", "eval_freq", "eval_episodes")
+            same = {k: getattr(args, k) for k in names}
+            result = run_generalize(args.out, **same, params=args.hyperparams, train=not args.no_train)
+            return 1 if result["failures"] else 0
         same = {k: getattr(args, k) for k in _SAME_NAMES}  # the flags named as run_paper's parameters
         result = run_paper(args.out, **same, params=args.hyperparams, train=not args.no_train)
     except RunError as err:

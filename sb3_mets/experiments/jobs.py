@@ -225,7 +225,7 @@ class EvalJob:
     @property
     def prefix(self) -> str:
         who = self.algo if self.seed is None else f"{self.algo}_seed{self.seed}"
-        what = "".join(f"_{k}{v}" for k, v in self.scenario) or "_default"
+        what = "".join(f"_{k}{_file_value(v)}" for k, v in self.scenario) or "_default"
         return os.path.join(self.out, "eval", who + what)
 
     def run(self) -> dict[str, Any]:
@@ -251,6 +251,11 @@ class EvalJob:
         write_evaluation(self.prefix, results, meta)
         with open(path) as f:
             return json.load(f)
+
+
+def _file_value(value: Any) -> str:
+    """A scenario value in a file name: ``30x30`` for a grid size."""
+    return "x".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
 
 
 def _sha256(path: str) -> str:

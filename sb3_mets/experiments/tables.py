@@ -43,6 +43,7 @@ LABELS = {
     "ets_mappo_conv": "ETS-MAPPO (conv actor)",
     "stee_mappo_masked": "STEE-MAPPO (masked)",
     "ets_mappo_masked": "ETS-MAPPO (masked)",
+    "ego_mappo": "EGO-MAPPO",
     "ippo": "IPPO",
     "ippo_lstm": "IPPO-LSTM",
     "ippo_masked": "IPPO (masked)",

@@ -604,9 +604,9 @@ class ETSMAPPOConv(ETSMAPPO):
 class EgoMAPPO(MAPPO):
     """``ego_mappo``: MAPPO on the ego observation, for any team size and map (docs/algorithms.md, "EGO-MAPPO").
     Ours. The actor reads the UAV's ego observation (docs/environment.md, "The ego observation"); the critic, one
-    per slot (not a team critic: the teams of a mixed VecEnv differ in size), reads the mean of its team's ego
-    observations, so neither network's weights depend on the team size or the map. The known-obstacle masks are
-    on."""
+    per slot (not a team critic: the teams of a mixed VecEnv differ in size), reads the team map (the whole map in
+    blocks, ``obs_type="ego_dict"``'s state), so neither network's weights depend on the team size or the map.
+    The known-obstacle masks are on."""
 
     algo_name = "ego_mappo"
     env_reads = {"obs_type": "ego_dict", "gcla": False}
