@@ -78,7 +78,7 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
 @pytest.mark.slow
 def test_benchmark_train_and_latency_functions(tmp_path):
     from sb3_mets.runs.bench_train import bench_train
-    from sb3_mets.runs.measure import bench_latency
+    from sb3_mets.runs.measure import bench_ego_latency, bench_latency
 
     parts = []
     median, rates = bench_train("mappo", repeats=1, rollouts=1, parts=parts)
@@ -88,6 +88,8 @@ def test_benchmark_train_and_latency_functions(tmp_path):
     seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path))
     onnx_seconds = bench_latency(4, 12, calls=20, tmpdir=str(tmp_path), onnx=True)
     assert onnx_seconds > 0 and seconds > 0  # figures for the benchmark to print; not timed assertions
+    decision, observation = bench_ego_latency(8, 40, calls=5, tmpdir=str(tmp_path))
+    assert decision > 0 and observation > 0 and (tmp_path / "ego_8_40.zip").is_file()
 
 
 def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatch, capsys):

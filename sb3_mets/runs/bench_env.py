@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.runs.measure import bench_latency
+from sb3_mets.runs.measure import bench_ego_latency, bench_latency
 
 __all__ = [
     "pin",
@@ -197,6 +197,16 @@ def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> li
                     f"  {n_uavs:2d} UAVs  {grid}x{grid} grid  {runtime:4s}  {row['ms_per_uav']:.3f} ms per UAV decision",
                     flush=True,
                 )
+        for n_uavs, grid in [(3, 20), (8, 40)]:  # EGO-MAPPO: one model for both
+            per = [bench_ego_latency(n_uavs, grid, 300, tmpdir) for _ in range(repeats)]
+            decision, observation = (statistics.median(p[i] for p in per) for i in (0, 1))
+            row = {"benchmark": "latency", "runtime": "sb3", "algo": "ego_mappo", "n_uavs": n_uavs, "grid": grid}
+            rows.append(row | {"ms_per_uav": 1e3 * decision, "observation_ms_per_uav": 1e3 * observation})
+            print(
+                f"  {n_uavs:2d} UAVs  {grid}x{grid} grid  ego_mappo  {1e3 * decision:.3f} ms per UAV decision, "
+                f"{1e3 * observation:.3f} ms per UAV of the ego observation",
+                flush=True,
+            )
     return rows
 
 

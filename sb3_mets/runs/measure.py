@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["machine_info", "bench_latency"]
+__all__ = ["machine_info", "bench_latency", "bench_ego_latency"]
 
 
 def machine_info() -> dict[str, Any]:
@@ -67,3 +67,32 @@ def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = 
             times.append(time.perf_counter() - t0)
     venv.close()
     return statistics.median(times)
+
+
+def bench_ego_latency(n_uavs: int, grid: int, calls: int, tmpdir: str) -> tuple[float, float]:
+    """(median seconds per UAV decision, median seconds per UAV of the ego observation) of a saved and loaded
+    EGO-MAPPO model: its ``predict`` on one UAV's ego observation (the same size for every team and map), and the
+    env's ego observation of the whole team divided by the UAVs (what grows with the map and the team)."""
+    import torch as th
+
+    from sb3_mets.envs import make_vec_env
+    from sb3_mets.mappo import EgoMAPPO
+
+    venv = make_vec_env(1, seed=0, obs_type="ego_dict", n_uavs=n_uavs, grid_size=(grid, grid))
+    path = os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.zip")
+    EgoMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(path)
+    model = EgoMAPPO.load(path, device="cpu")
+    obs = venv.reset()
+    one = {"obs": obs["obs"][0], "state": obs["state"][0]}
+    core = venv.unwrapped.core
+    decisions, observations = [], []
+    with th.inference_mode():
+        for _ in range(calls):
+            t0 = time.perf_counter()
+            model.predict(one, deterministic=True)
+            t1 = time.perf_counter()
+            core.observe()
+            observations.append((time.perf_counter() - t1) / n_uavs)
+            decisions.append(t1 - t0)
+    venv.close()
+    return statistics.median(decisions), statistics.median(observations)
