@@ -115,8 +115,8 @@ def team_map(core, layout: EgoLayout, table: np.ndarray | None = None) -> np.nda
     """The team's map on one canvas, (n_copies, ``layout.team_size``) float32: the whole map in ``canvas ×
     canvas`` blocks of s × s cells, s = ⌈longer side / canvas⌉, centred on the map; per block the means of
     TEAM_PLANES (``uavs``: the share of the team in the block), then the team's scalars. A centralized critic's
-    input of one shape for any team and map, blind to the UAVs' order (docs/environment.md, "The ego
-    observation")."""
+    input of one shape for any team and map, blind to the UAVs' order
+    (docs/environment.md, "The ego observation")."""
     B, U, nx, ny, K = core.n_copies, core.n_uavs, core.nx, core.ny, layout.canvas
     P = len(TEAM_PLANES)
     s = -(-max(nx, ny) // K)
