@@ -24,7 +24,7 @@ from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import CopyView, METSCore
 from sb3_mets.envs.mets_v1 import observation_space_for
 
-__all__ = ["METSBatchEnv"]
+__all__ = ["METSBatchEnv", "slot_actions"]
 
 #: which slots: None (all), an index, or a sequence of them (SB3's ``VecEnvIndices``)
 Indices = None | int | Sequence[int]
@@ -124,9 +124,7 @@ class METSBatchEnv:
         self._actions = actions
 
     def step_wait(self):
-        a = np.asarray(self._actions)
-        if a.shape not in ((self.num_envs,), (self.num_envs, 1)):
-            raise ValueError(f"actions of shape {a.shape} are invalid; allowed: ({self.num_envs},), one per slot.")
+        a = slot_actions(self._actions, self.num_envs)
         reward, done = self.core.step(a.reshape(self.n_copies, self.n_uavs))
         self._record(np.arange(self.n_copies))
         obs = self._observe()
@@ -209,6 +207,14 @@ class METSBatchEnv:
         if self._renderer is None:
             self._renderer = METSRenderer(self.config)
         return self._renderer.draw(self.core, i, self._history[i])
+
+
+def slot_actions(actions, num_envs: int) -> np.ndarray:
+    """A VecEnv's actions as (num_envs,), one per slot, or a ValueError naming the shape allowed."""
+    a = np.asarray(actions)
+    if a.shape not in ((num_envs,), (num_envs, 1)):
+        raise ValueError(f"actions of shape {a.shape} are invalid; allowed: ({num_envs},), one per slot.")
+    return a.reshape(-1)
 
 
 def _action_space():

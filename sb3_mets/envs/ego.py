@@ -105,6 +105,15 @@ def _scalars(core) -> np.ndarray:
     ).astype(np.float32)
 
 
+def _block_sums(table: np.ndarray, rows, X0, X1, Y0, Y1, ny: int) -> np.ndarray:
+    """Each block's sums over its cells on the map, (..., planes): four look-ups of the summed-area ``table``
+    (B, (X + 1)(Y + 1), planes) at its corners (the clipped first cells ``X0``, ``Y0`` and one past the last
+    ``X1``, ``Y1``), gathered at once; ``rows`` picks each block's copy."""
+    corners = np.stack([X1 * (ny + 1) + Y1, X0 * (ny + 1) + Y1, X1 * (ny + 1) + Y0, X0 * (ny + 1) + Y0])
+    got = table[rows, corners]
+    return got[0] - got[1] - got[2] + got[3]
+
+
 def map_table(core) -> np.ndarray:
     """The summed-area tables of a core's map planes, (n_copies, (N_x + 1)(N_y + 1), planes): what the ego
     observation and the team map both read (computed once a step for both)."""
@@ -125,9 +134,8 @@ def team_map(core, layout: EgoLayout, table: np.ndarray | None = None) -> np.nda
     y0 = np.arange(K) * s + (ny - K * s) // 2
     X0, X1 = np.clip(x0, 0, nx)[:, None], np.clip(x0 + s, 0, nx)[:, None]
     Y0, Y1 = np.clip(y0, 0, ny)[None, :], np.clip(y0 + s, 0, ny)[None, :]
-    corners = np.stack([X1 * (ny + 1) + Y1, X0 * (ny + 1) + Y1, X1 * (ny + 1) + Y0, X0 * (ny + 1) + Y0]).reshape(4, -1)
-    got = table[:, corners]  # (B, 4, K·K, P)
-    sums = (got[:, 0] - got[:, 1] - got[:, 2] + got[:, 3]).reshape(B, K, K, P).transpose(0, 3, 1, 2)
+    rows = np.arange(B)[:, None, None]
+    sums = _block_sums(table, rows, X0[None], X1[None], Y0[None], Y1[None], ny).transpose(0, 3, 1, 2)  # (B, P, K, K)
     planes = np.empty((B, P, K, K), dtype=np.float32)
     planes[:, :-1] = sums[:, :-1] / (s * s)
     planes[:, -1] = sums[:, -1] / U
@@ -148,10 +156,8 @@ def ego_observations(core, layout: EgoLayout, table: np.ndarray | None = None) -
     y0 = core.uav_xy[..., 1, None, None] + first
     X0, X1 = np.clip(x0, 0, nx)[..., :, None], np.clip(x0 + scales[:, None], 0, nx)[..., :, None]
     Y0, Y1 = np.clip(y0, 0, ny)[..., None, :], np.clip(y0 + scales[:, None], 0, ny)[..., None, :]
-    # the four corners of every block, as flat table indices, gathered at once: (4, B, U, S, K, K)
-    corners = np.stack([X1 * (ny + 1) + Y1, X0 * (ny + 1) + Y1, X1 * (ny + 1) + Y0, X0 * (ny + 1) + Y0])
-    got = table[np.arange(B)[:, None], corners.reshape(4, B, -1)]  # (4, B, U·S·K·K, P)
-    sums = (got[0] - got[1] - got[2] + got[3]).reshape(B, U, S, K, K, P).transpose(0, 1, 2, 5, 3, 4)
+    rows = np.arange(B)[:, None, None, None, None]
+    sums = _block_sums(table, rows, X0, X1, Y0, Y1, ny).transpose(0, 1, 2, 5, 3, 4)  # (B, U, S, P, K, K)
     teammates = PLANES.index("teammates")
     sums[:, :, :, teammates, K // 2, K // 2] -= 1.0  # the UAV itself, always in its centre block
     out = np.empty((B, U, S, P, K, K), dtype=np.float32)

@@ -17,6 +17,7 @@ import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+from sb3_mets.envs.batch_env import slot_actions
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.core import METSCore
 from sb3_mets.envs.mets_v1 import observation_space_for
@@ -70,16 +71,14 @@ class METSMixedVecEnv(VecEnv):
         """Group ``g``'s scenario now."""
         return self.cores[g].config
 
-    def _new_episode(self, g: int) -> None:
+    def _new_episode(self, g: int) -> METSCore:
+        """Group ``g``'s next scenario, drawn from its generator, as a reset core."""
         rng = self._rngs[g]
         size, copies = self.groups[g]
         core = METSCore(self._base.replace(n_uavs=size, **self.ranges.draw(rng)), copies)
         core.seed([int(v) for v in rng.integers(2**63 - 1, size=copies)])
         core.reset()
-        if g < len(self.cores):
-            self.cores[g] = core
-        else:
-            self.cores.append(core)
+        return core
 
     # ------------------------------------------------------------------ VecEnv API
     def seed(self, seed: int | None = None):
@@ -89,9 +88,7 @@ class METSMixedVecEnv(VecEnv):
         return [None if seed is None else int(seed) + int(g) for g in groups]
 
     def reset(self):
-        self.cores = []
-        for g in range(len(self.groups)):
-            self._new_episode(g)
+        self.cores = [self._new_episode(g) for g in range(len(self.groups))]
         self.reset_infos = [{} for _ in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
@@ -101,10 +98,7 @@ class METSMixedVecEnv(VecEnv):
         self._actions = actions
 
     def step_wait(self):
-        a = np.asarray(self._actions)
-        if a.shape not in ((self.num_envs,), (self.num_envs, 1)):
-            raise ValueError(f"actions of shape {a.shape} are invalid; allowed: ({self.num_envs},), one per slot.")
-        a = a.reshape(-1)
+        a = slot_actions(self._actions, self.num_envs)
         rewards = np.empty(self.num_envs, dtype=np.float32)
         dones = np.zeros(self.num_envs, dtype=bool)
         ended = []
@@ -123,7 +117,7 @@ class METSMixedVecEnv(VecEnv):
                 for s in range(self._group_slots[g] + c * size, self._group_slots[g] + (c + 1) * size):
                     terminal = {k: v[s].copy() for k, v in obs.items()} if self._dict else obs[s].copy()
                     infos[s] = {**metrics, "terminal_observation": terminal, "TimeLimit.truncated": True}
-            self._new_episode(g)
+            self.cores[g] = self._new_episode(g)
         if ended:
             obs = self._observe()
         return obs, rewards, dones, infos
