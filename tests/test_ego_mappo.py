@@ -11,7 +11,7 @@ import pytest
 from sb3_mets import make_vec_env
 from sb3_mets.mappo import EgoMAPPO
 
-TINY = ["n_envs:7", "n_steps:10", "batch_size:350", "n_epochs:1", "critic_epochs:1"]
+TINY = ["n_envs:7", "n_steps:10", "batch_size:350", "n_epochs:1", "critic_epochs:1", "imitation_timesteps:0"]
 RANGES = "env_kwargs:dict(scenario_ranges={'n_uavs': [2, 8], 'map_side': [15, 40]})"
 
 

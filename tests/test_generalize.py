@@ -5,13 +5,14 @@ run resumed from what the first left."""
 from __future__ import annotations
 
 import csv
+import json
 
 import pytest
 
 from sb3_mets.experiments.generalize import GRID
 from sb3_mets.experiments.jobs import TrainJob, run_jobs
 
-TINY = ["n_envs:7", "n_steps:10", "batch_size:350", "n_epochs:1", "critic_epochs:1"]
+TINY = ["n_envs:7", "n_steps:10", "batch_size:350", "n_epochs:1", "critic_epochs:1", "imitation_timesteps:0"]
 FLAT_CELLS = {"default", "100 steps", "5 targets", "15 targets"}  # 3 UAVs on the 20 x 20 map
 
 
@@ -27,6 +28,7 @@ def test_generalize_trains_flies_the_grid_and_resumes(run_cli, tmp_path):
     flat = TrainJob("mappo", 1, 600, str(out), 600, 1, ("n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1"))
     assert not run_jobs([flat], 1, None, lambda line: None)[1]
     args = ["generalize", "--budget", "700", "--seeds", "1", "--episodes", "2", "--planners", "greedy_entropy"]
+    args += ["--latency-calls", "3"]
     code, out_text, err = run_cli("sb3_mets.experiments.__main__", *args, "--out", str(out), "-params", *TINY)
     assert code == 0, err + out_text
     assert (out / "runs" / "seed_1" / "ego_mappo" / "METS-v1_1" / "done.json").is_file()
@@ -42,6 +44,10 @@ def test_generalize_trains_flies_the_grid_and_resumes(run_cli, tmp_path):
     low, point, high = (float(improvement["EGO-MAPPO"][k]) for k in ("grid_low", "grid", "grid_high"))
     assert 0.0 <= low <= point <= high <= 1.0
     assert (out / "figures" / "generalize_reward_difference.png").stat().st_size > 10_000
+    with open(out / "generalize_decision_times.json") as f:
+        timed = {(r["n_uavs"], r["grid"]) for r in json.load(f)}  # Fig. 11's cases in the ranges 2..8 x 15..40
+    assert timed == {*((u, 20) for u in range(3, 9)), (3, 30), (3, 40)}
+    assert (out / "figures" / "generalize_decision_time.png").is_file()
     evaluations = sorted(p.name for p in (out / "eval").glob("*.json"))
     assert "greedy_entropy_grid_size30x30_max_steps75_n_obstacles34_n_targets22_n_uavs6.json" in evaluations
 

@@ -2,23 +2,30 @@
 # "EGO-MAPPO"). Ours. One training flies every scenario of
 # scenario_ranges (docs/environment.md, "Scenario ranges"): the env copies take the team sizes 2..8 in turn, and the
 # copies of a size draw their map side (15..40, with the paper's densities of targets and obstacles and its steps
-# per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. Its evaluations during
-# training fly the default scenario (3 UAVs, 20 x 20, 50 steps, 10 targets).
+# per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. Before PPO the actor
+# imitates the greedy planner (DAgger, 420,000 agent-steps on top of n_timesteps), then 5 rollouts train the critic
+# alone; PPO goes on in small steps (learning rate 1e-4). Its evaluations during training fly the default scenario
+# (3 UAVs, 20 x 20, 50 steps, 10 targets).
 default: &default
-  n_timesteps: !!float 6e6
+  n_timesteps: !!float 3e6
   policy: MAPPOPolicy
   n_envs: 21               # env copies: three teams of each size 2..8, 105 UAV slots
   n_steps: 100             # per slot and rollout
   batch_size: 2625         # agent-steps per minibatch (4 per rollout)
   n_epochs: 5
   critic_epochs: 2         # the critic steps in the first 2 passes only
-  learning_rate: !!float 5e-4
+  imitation_timesteps: 420000   # DAgger from the greedy planner, before PPO
+  imitation_rounds: 4
+  imitation_epochs: 5
+  imitation_learning_rate: !!float 1e-3
+  critic_warmup_rollouts: 5     # the first 5 rollouts train the critic only
+  learning_rate: !!float 1e-4
   critic_learning_rate: !!float 5e-4
   gamma: 0.99
   gae_lambda: 0.95
   clip_range: 0.2
   clip_range_vf: 0.2
-  ent_coef: 0.003
+  ent_coef: 0.001
   vf_coef: 1.0
   max_grad_norm: 10.0
   huber_delta: 10.0

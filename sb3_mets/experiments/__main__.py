@@ -5,7 +5,7 @@ generalization protocol (docs/usage.md, "Generalization beyond the paper").
         [--out experiments/paper] [--episodes 20] [--eval-seed 1000] [--workers 1] [--eval-freq N]
         [--no-train] [-params key:value ...] [--ray-address auto|HOST:PORT|local]
 
-    python -m sb3_mets.experiments generalize [--budget 6000000] [--seeds 1 2 3] [--out trained_agents] [--no-train]
+    python -m sb3_mets.experiments generalize [--budget 3000000] [--seeds 1 2 3] [--out trained_agents] [--no-train]
 
 ``paper`` trains every algorithm with every seed, tests the models, and writes ``OUT/tables``, ``OUT/figures`` and
 ``OUT/report.md``; ``generalize`` trains ego_mappo and flies it, the planners and the paper's learners finished in
@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-train", action="store_true", help=no_train)
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     g = sub.add_parser("generalize", help="ego_mappo trained, every learner and planner flown on a grid of scenarios")
-    g.add_argument("--budget", type=int, default=6_000_000, help="agent-steps per training of ego_mappo")
+    g.add_argument("--budget", type=int, default=3_000_000, help="agent-steps per training of ego_mappo (its config's)")
     g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds")
     g.add_argument("--planners", nargs="*", default=None, help=f"planners flown; allowed: {', '.join(PLANNERS)}")
     g.add_argument("--out", default="experiments/generalize", help="output folder (trained_agents: beside the paper's)")
@@ -57,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--workers", type=int, default=1, help="trainings at once")
     g.add_argument("--eval-freq", type=int, default=None, help="agent-steps between evaluations in training")
     g.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation in training")
+    g.add_argument("--latency-calls", type=int, default=300, help="decisions timed per case (Fig. 11, the trained model)")
     g.add_argument("--no-train", action="store_true", help=no_train)
     g.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     return parser
@@ -79,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             from sb3_mets.experiments.generalize import run_generalize
 
             names = ("budget", "seeds", "planners", "episodes", "eval_seed", "workers", "eval_freq", "eval_episodes")
+            names += ("latency_calls",)
             same = {k: getattr(args, k) for k in names}
             result = run_generalize(args.out, **same, params=args.hyperparams, train=not args.no_train)
             return 1 if result["failures"] else 0

@@ -70,7 +70,7 @@ def _can_fly(job: TrainJob, cell: str) -> bool:
 
 def run_generalize(
     out: str,
-    budget: int = 6_000_000,
+    budget: int = 3_000_000,
     seeds: list[int] | None = None,
     planners: list[str] | None = None,
     episodes: int = 20,
@@ -81,10 +81,12 @@ def run_generalize(
     params: list[str] | None = None,
     report=print,
     train: bool = True,
+    latency_calls: int = 300,
 ) -> dict[str, Any]:
     """Train (or resume) ``ego_mappo`` with ``seeds`` into ``out``, fly every learner and planner on :data:`GRID`,
     write the tables and the figure; returns {"tables", "figures", "failures"}. ``train=False``: no training is
-    started or resumed; the tables come from the trainings already finished."""
+    started or resumed; the tables come from the trainings already finished. The first finished model's decision
+    times (Fig. 11's cases inside its ranges) go to ``out/generalize_decision_times.json`` and a figure."""
     from sb3_mets.heuristics import PLANNERS
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
@@ -139,10 +141,60 @@ def run_generalize(
         figures.append(_heat_map(results, learners, os.path.join(out, "figures", "generalize_reward_difference.png")))
     except Exception as err:  # noqa: BLE001 - the tables are written even if the figure fails
         failures.append(f"figure: {err}")
+    if learners.get(LEARNER):
+        try:
+            from sb3_mets.experiments.figures import plot_decision_times
+
+            model = learners[LEARNER][0]
+            rows = _decision_times(out, model.model_path, latency_calls, report)
+            title = f"EGO-MAPPO actor (trained, seed {model.seed})"
+            figures.append(plot_decision_times(rows, os.path.join(out, "figures", "generalize_decision_time.png"), title))
+        except Exception as err:  # noqa: BLE001 - as the heat map
+            failures.append(f"decision times: {err}")
     report(f"wrote {len(files)} table files and {len(figures)} figures under {out}")
     for f in failures:
         report(f"  failed: {f}")
     return {"tables": files, "figures": figures, "failures": failures}
+
+
+def _decision_times(out: str, model_path: str, calls: int, report) -> list[dict[str, Any]]:
+    """Fig. 11's cases (3–10 UAVs on 20 × 20, 3 UAVs on maps of side 20–50) that the trained model's ranges hold,
+    timed on that one model: per UAV, its ``predict``, the exported actor's (with onnxruntime) and the ego
+    observation; cached in ``out/generalize_decision_times.json``."""
+    import json
+    import tempfile
+
+    from sb3_mets.common.io import write_json
+    from sb3_mets.common.provenance import saved_data
+    from sb3_mets.envs.scenarios import ScenarioRanges
+    from sb3_mets.runs.measure import bench_ego_latency
+
+    path = os.path.join(out, "generalize_decision_times.json")
+    if os.path.isfile(path):
+        with open(path) as f:
+            return json.load(f)
+    ranges = ScenarioRanges.of(saved_data(model_path).get("scenario_ranges") or {"n_uavs": [3, 3], "map_side": [20, 20]})
+    cases = [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]
+    cases = [
+        (u, g) for u, g in cases if ranges.n_uavs[0] <= u <= ranges.n_uavs[1] and ranges.map_side[0] <= g <= ranges.map_side[1]
+    ]
+    report(f"timing the trained model's decisions per UAV on {len(cases)} of Fig. 11's cases")
+    try:
+        import onnxruntime  # noqa: F401
+
+        onnx = True
+    except ImportError:
+        onnx = False
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n_uavs, grid in cases:
+            decision, observation = bench_ego_latency(n_uavs, grid, calls, tmp, model_path=model_path)
+            row = {"n_uavs": n_uavs, "grid": grid, "ms_per_uav": 1e3 * decision, "obs_ms_per_uav": 1e3 * observation}
+            if onnx:
+                row["onnx_ms_per_uav"] = 1e3 * bench_ego_latency(n_uavs, grid, calls, tmp, model_path, onnx=True)[0]
+            rows.append(row)
+    write_json(path, rows)
+    return rows
 
 
 def _metric_table(results, rows, learners, metric: str, title: str) -> Table:

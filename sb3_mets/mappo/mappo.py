@@ -35,6 +35,7 @@ from sb3_mets.common.buffers import ChunkedDictRolloutBuffer, ChunkSamples
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
 from sb3_mets.common.lsfv_conv import lsfv_window
 from sb3_mets.common.mets_model import METSModelMixin
+from sb3_mets.mappo.imitation import dagger
 from sb3_mets.mappo.policies import MAPPOPolicy
 
 __all__ = [
@@ -481,7 +482,7 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         loss, policy_loss, entropy_loss = actor_loss(log_prob, old_log_prob, advantages, entropy, clip_range, self.ent_coef)
         kl = approx_kl(log_prob, old_log_prob)
         stop = self._kl_stops(kl)
-        if not stop:
+        if not stop and self._trains_actor():
             self._optimizer_step(self.policy.actor_optimizer, loss, self.policy.actor_parameters)
         with th.no_grad():
             clip_fraction = th.mean((th.abs(th.exp(log_prob - old_log_prob) - 1) > clip_range).float()).item()
@@ -492,6 +493,10 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             "approx_kl": kl,
             "stop": stop,
         }
+
+    def _trains_actor(self) -> bool:
+        """Whether this rollout's actor steps change the actor (a subclass may train the critic alone first)."""
+        return True
 
     def _kl_stops(self, kl: float) -> bool:
         """Whether a minibatch's approximate KL ends this rollout's training (SB3's PPO: above 1.5 ``target_kl``)."""
@@ -606,9 +611,63 @@ class EgoMAPPO(MAPPO):
     Ours. The actor reads the UAV's ego observation (docs/environment.md, "The ego observation"); the critic, one
     per slot (not a team critic: the teams of a mixed VecEnv differ in size), reads the team map (the whole map in
     blocks, ``obs_type="ego_dict"``'s state), so neither network's weights depend on the team size or the map.
-    The known-obstacle masks are on."""
+    The known-obstacle masks are on.
+
+    Before its first rollout the actor can be warm-started by imitating the greedy planner
+    (:func:`~sb3_mets.mappo.imitation.dagger`), and the critic then trained alone on the imitating actor's
+    rollouts, so that PPO starts from the planner's moves with values that fit them.
+
+    :param imitation_timesteps: agent-steps of DAgger before PPO (0: no warm start); they come on top of the
+        training budget, which counts PPO's agent-steps
+    :param imitation_rounds: DAgger's rounds
+    :param imitation_epochs: passes over the data after each round
+    :param imitation_learning_rate: the actor's learning rate while it imitates (PPO's schedule takes over after)
+    :param critic_warmup_rollouts: the first rollouts of PPO that train the critic only (the actor unchanged)
+    :param kwargs: MAPPO's
+    """
 
     algo_name = "ego_mappo"
     env_reads = {"obs_type": "ego_dict", "gcla": False}
     masked_row = True
     default_policy_kwargs = {"team_critic": False}
+
+    def __init__(
+        self,
+        policy: str | type[MAPPOPolicy],
+        env: GymEnv | str,
+        imitation_timesteps: int = 0,
+        imitation_rounds: int = 4,
+        imitation_epochs: int = 5,
+        imitation_learning_rate: float = 1e-3,
+        critic_warmup_rollouts: int = 0,
+        **kwargs: Any,
+    ) -> None:
+        self.imitation_timesteps = int(imitation_timesteps)
+        self.imitation_rounds = int(imitation_rounds)
+        self.imitation_epochs = int(imitation_epochs)
+        self.imitation_learning_rate = float(imitation_learning_rate)
+        self.critic_warmup_rollouts = int(critic_warmup_rollouts)
+        #: the warm start's rounds, once done (saved with the model: a resumed run does not imitate again)
+        self.imitation_log: list[dict[str, float]] | None = None
+        super().__init__(policy, env, **kwargs)
+
+    def _check_values(self) -> None:
+        if self.imitation_timesteps < 0 or self.critic_warmup_rollouts < 0:
+            raise ValueError(
+                f"{type(self).__name__}: imitation_timesteps={self.imitation_timesteps} and critic_warmup_rollouts="
+                f"{self.critic_warmup_rollouts} must be >= 0."
+            )
+        super()._check_values()
+
+    def learn(self, total_timesteps: int, *args, **kwargs):
+        if self.imitation_timesteps and self.imitation_log is None:
+            update_learning_rate(self.policy.actor_optimizer, self.imitation_learning_rate)
+            self.imitation_log = dagger(
+                self, self.env, self.imitation_timesteps, self.imitation_rounds, self.imitation_epochs, seed=self.seed
+            )
+            self._last_obs = None  # PPO starts on a fresh reset (SB3's _setup_learn makes it)
+        return super().learn(total_timesteps, *args, **kwargs)
+
+    def _trains_actor(self) -> bool:
+        """Not in the critic warm-up's rollouts."""
+        return self._n_updates >= self.critic_warmup_rollouts * self.n_epochs

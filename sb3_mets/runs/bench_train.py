@@ -72,6 +72,8 @@ def _train_run(
     from sb3_mets.runs.vec_env import make_vec_env
 
     hp = _zoo_hyperparams(algo, hyperparams)
+    if hp.get("imitation_timesteps"):  # ego_mappo's warm start runs once before training: its cost is not a rate
+        hp["imitation_timesteps"] = 0
     n_envs = hp.pop("n_envs", 1)
     venv = make_vec_env(n_envs, seed=seed, vec_env=vec_env, algo=algo, **(hp.pop("env_kwargs", None) or {}))
     policy = hp.pop("policy")

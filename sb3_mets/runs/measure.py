@@ -69,21 +69,39 @@ def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = 
     return statistics.median(times)
 
 
-def bench_ego_latency(n_uavs: int, grid: int, calls: int, tmpdir: str) -> tuple[float, float]:
-    """(median seconds per UAV decision, median seconds per UAV of the ego observation) of a saved and loaded
-    EGO-MAPPO model: its ``predict`` on one UAV's ego observation (the same size for every team and map), and the
-    env's ego observation of the whole team divided by the UAVs (what grows with the map and the team)."""
+def bench_ego_latency(
+    n_uavs: int, grid: int, calls: int, tmpdir: str, model_path: str | None = None, onnx: bool = False
+) -> tuple[float, float]:
+    """(median seconds per UAV decision, median seconds per UAV of the ego observation) of an EGO-MAPPO model: its
+    ``predict`` on one UAV's ego observation (the same size for every team and map), and the env's ego
+    observation of the whole team divided by the UAVs (what grows with the map and the team).
+
+    :param model_path: a trained model to time (its scenario values, this team and map); None: a new one, saved
+        and loaded
+    :param onnx: time the model's actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor` instead
+    """
+    import os
+
     import torch as th
 
     from sb3_mets.envs import make_vec_env
     from sb3_mets.mappo import EgoMAPPO
 
-    venv = make_vec_env(1, seed=0, obs_type="ego_dict", n_uavs=n_uavs, grid_size=(grid, grid))
-    path = os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.zip")
-    EgoMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(path)
-    model = EgoMAPPO.load(path, device="cpu")
+    scenario = {"n_uavs": n_uavs, "grid_size": (grid, grid)}
+    if model_path is None:
+        venv = make_vec_env(1, seed=0, obs_type="ego_dict", **scenario)
+        model_path = os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.zip")
+        EgoMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(model_path)
+    model = EgoMAPPO.load(model_path, device="cpu")
+    venv = make_vec_env(1, seed=0, **{**model.env_config, **scenario})
     obs = venv.reset()
     one = {"obs": obs["obs"][0], "state": obs["state"][0]}
+    if onnx:
+        from sb3_mets.deploy import OnnxActor
+        from sb3_mets.runs.onnx_export import export_actor
+
+        onnx_path, _ = export_actor(model, os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.onnx"), "ego_mappo", model.env_config)
+        model, one = OnnxActor(onnx_path), one["obs"]
     core = venv.unwrapped.core
     decisions, observations = [], []
     with th.inference_mode():
