@@ -5,7 +5,7 @@ beside convolutional features of the LSFV window (D_t of Eq. 9). Ours, not the p
 Why: a collision is an obstacle within ``d_safe`` of the cell a move ends on, a local pattern of the window
 (the obstacle's −1 entries around the move's cell). A convolution sees that pattern at every offset with one
 set of weights; the plain actor's MLP must learn it from the flat vector once per move and per offset, and the
-learned policies keep flying into those cells (docs/RESULTS.md, "Why the learners collide").
+learned policies keep flying into those cells (docs/findings.md, "Why the learners collide").
 """
 
 from __future__ import annotations
