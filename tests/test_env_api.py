@@ -12,13 +12,25 @@ from sb3_mets.envs import ENV_IDS, METRIC_KEYS, make, mets_v1
 
 
 def test_metadata_and_factories():
-    env = mets_v1.raw_env()
+    """PettingZoo's three factories: ``parallel_env`` the env, ``raw_env`` its unwrapped AEC form, ``env`` that form
+    with PettingZoo's checks."""
+    from pettingzoo import AECEnv, ParallelEnv
+    from pettingzoo.utils.wrappers import BaseWrapper, OrderEnforcingWrapper
+
+    env = mets_v1.parallel_env()
+    assert isinstance(env, ParallelEnv) and isinstance(env, mets_v1.METSParallelEnv)
+    raw = mets_v1.raw_env()
+    assert isinstance(raw, AECEnv) and not isinstance(raw, BaseWrapper)
+    assert isinstance(mets_v1.env(), OrderEnforcingWrapper) and mets_v1.env().unwrapped.metadata == raw.metadata
+    with pytest.raises(AssertionError):  # AssertOutOfBoundsWrapper: a move outside the 9 is refused
+        wrapped = mets_v1.env()
+        wrapped.reset(seed=0)
+        wrapped.step(9)
     assert env.metadata["name"] == "mets_v1"
     assert set(env.metadata["render_modes"]) == {"human", "rgb_array"}
     assert env.possible_agents == ["uav_0", "uav_1", "uav_2"]
     assert env.observation_space("uav_0") is env.observation_space("uav_1")
     assert env.action_space("uav_0").n == 9
-    assert isinstance(mets_v1.parallel_env(), mets_v1.METSParallelEnv)
 
 
 def _rollout(env, seed, steps=120):

@@ -1,5 +1,5 @@
 """PettingZoo's own conformance tests (``pettingzoo.test``) on METS-v1: the parallel env and its AEC form
-(``mets_v1.env()``, PettingZoo's ``parallel_to_aec``), for the default scenario, for GCLA with Dict
+(``mets_v1.env()``: PettingZoo's AEC conversion with its checks), for the default scenario, for GCLA with Dict
 observations and for the ego observation on another team and map. PettingZoo reports some breaches only as
 warnings (a live agent given no observation, ...): here they fail the test.
 

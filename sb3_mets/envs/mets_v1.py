@@ -168,19 +168,23 @@ class METSParallelEnv(CopyViews, ParallelEnv):
             self._renderer = None
 
 
-def raw_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
-    """The unwrapped METS-v1 parallel env."""
+def parallel_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
+    """The METS-v1 parallel env, made from config keywords (docs/environment.md, "The scenario"), e.g.
+    ``parallel_env(gcla=True)``: the env itself (it is parallel by nature, all UAVs move at once)."""
     return METSParallelEnv(render_mode=render_mode, **kwargs)
 
 
-def parallel_env(render_mode: str | None = None, **kwargs: Any) -> METSParallelEnv:
-    """The METS-v1 parallel env, made from config keywords (docs/environment.md, "The scenario"), e.g.
-    ``parallel_env(gcla=True)``."""
-    return raw_env(render_mode=render_mode, **kwargs)
+def raw_env(render_mode: str | None = None, **kwargs: Any):
+    """The unwrapped AEC form of :func:`parallel_env` (PettingZoo's ``parallel_to_aec_wrapper``, which its
+    ``parallel_to_aec`` wraps in an ``OrderEnforcingWrapper``), as PettingZoo's ``raw_env`` of a parallel env is."""
+    from pettingzoo.utils.conversions import parallel_to_aec_wrapper
+
+    return parallel_to_aec_wrapper(parallel_env(render_mode=render_mode, **kwargs))
 
 
 def env(render_mode: str | None = None, **kwargs: Any):
-    """The AEC form (PettingZoo's ``parallel_to_aec``), for tools that want one."""
-    from pettingzoo.utils.conversions import parallel_to_aec
+    """The AEC form with PettingZoo's checks (``AssertOutOfBoundsWrapper``, ``OrderEnforcingWrapper``), for tools
+    that want one: PettingZoo's ``env()``."""
+    from pettingzoo.utils import wrappers
 
-    return parallel_to_aec(parallel_env(render_mode=render_mode, **kwargs))
+    return wrappers.OrderEnforcingWrapper(wrappers.AssertOutOfBoundsWrapper(raw_env(render_mode=render_mode, **kwargs)))
