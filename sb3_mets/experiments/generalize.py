@@ -10,7 +10,9 @@ observation allows (3 UAVs on the 20 × 20 map) and are marked "—" where it do
 
 from __future__ import annotations
 
+import json
 import os
+import tempfile
 from typing import Any
 
 import numpy as np
@@ -161,9 +163,6 @@ def _decision_times(out: str, model_path: str, calls: int, report) -> list[dict[
     """Fig. 11's cases (3–10 UAVs on 20 × 20, 3 UAVs on maps of side 20–50) that the trained model's ranges hold,
     timed on that one model: per UAV, its ``predict``, the exported actor's (with onnxruntime) and the ego
     observation; cached in ``out/generalize_decision_times.json``."""
-    import json
-    import tempfile
-
     from sb3_mets.common.io import write_json
     from sb3_mets.common.provenance import saved_data
     from sb3_mets.envs.scenarios import ScenarioRanges
