@@ -6,8 +6,14 @@ rl_zoo3 looks algorithms, samplers and converters up in its module-level tables 
 
 from __future__ import annotations
 
+import inspect
 import os
+import sys
+import uuid
 import warnings
+import zipfile
+from collections import OrderedDict
+from pprint import pprint
 from typing import Any
 
 from rl_zoo3.exp_manager import ExperimentManager
@@ -82,9 +88,6 @@ class METSExperimentManager(ExperimentManager):
     def from_args(cls, args, **ours) -> METSExperimentManager:
         """The manager of rl_zoo3's ``train()`` for its parsed flags: each flag given to the parameter of its name,
         the few whose names differ by hand; ``ours``: this class's own parameters."""
-        import inspect
-        import sys
-        import uuid
 
         same = [name for name in inspect.signature(ExperimentManager.__init__).parameters if name not in ("self", "args")]
         return cls(
@@ -105,8 +108,6 @@ class METSExperimentManager(ExperimentManager):
         then what the algorithm needs (the Zoo replaces them). Everything is checked before the hyperparameters
         are printed and before any folder exists. Read here, not by rl_zoo3's (``yaml.safe_load`` of the file),
         which cannot read a run's own ``config.yml`` (OrderedDicts, no env-id keys)."""
-        from collections import OrderedDict
-        from pprint import pprint
 
         entry = read_zoo_entry(self.config, self.env_name.gym_id, self.algo)  # -conf FILE, or zoo_configs/ALGO.yml
         hyperparams = dict(entry)
@@ -241,7 +242,6 @@ class METSExperimentManager(ExperimentManager):
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv):
         """rl_zoo3's (``-i``, ``--resume``), refusing a model made by another sb3_mets algorithm first."""
-        import zipfile
 
         from sb3_mets.common.provenance import WrongModelError, check_model
 

@@ -18,6 +18,8 @@ keyword arguments; the converter alone turns a stored trial's params back into t
 from __future__ import annotations
 
 import os
+import time
+import warnings
 from typing import Any
 
 __all__ = ["SAMPLERS", "CONVERTERS", "OPTIMIZE_METRICS", "open_study", "run_trial", "write_study_report"]
@@ -135,7 +137,6 @@ def open_study(storage: str | None, study_name: str | None, sampler, pruner, att
     URL or memory (None), tried again when workers started together race to create a database's tables: the
     losers get a unique-key violation or a "relation ... already exists" (PostgreSQL's DuplicateTable) and find
     the tables there the next time."""
-    import time
 
     import optuna
 
@@ -209,7 +210,6 @@ def run_trial(manager, trial) -> float:
 def write_study_report(study, prefix: str, metric: str) -> list[str]:
     """``prefix``.csv (one row per trial: number, state, value, params, times) and, when trials have finished,
     ``prefix``_history.png and ``prefix``_importances.png (Optuna's matplotlib plots)."""
-    import warnings
 
     from sb3_mets.common.io import atomic_open, write_csv
 

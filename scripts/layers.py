@@ -3,7 +3,8 @@
     python scripts/layers.py
 
 prints each module's layer, the imports that break the rules (every import counts, those inside functions
-too), the import cycles between files, and the size of the CLI layer (the entry modules, their shared helpers
+too), the import cycles between files, the standard-library imports inside functions (they belong at the top),
+and the size of the CLI layer (the entry modules, their shared helpers
 and every module that imports rl_zoo3) and of its rl_zoo3-facing part. Exit status 1 when a rule is broken.
 """
 
@@ -123,6 +124,25 @@ def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
     return found
 
 
+def standard_library_in_functions(mods: dict[str, pathlib.Path]) -> list[str]:
+    """Each import of the standard library inside a function: it costs nothing at import time, so it belongs at
+    the module's top (docs/architecture.md: a function-level import loads something heavy on first use)."""
+    found = []
+    for mod, path in sorted(mods.items()):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if not isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                continue
+            for sub in ast.walk(node):
+                if isinstance(sub, ast.Import):
+                    names = [a.name for a in sub.names]
+                elif isinstance(sub, ast.ImportFrom) and not sub.level and sub.module:
+                    names = [sub.module]
+                else:
+                    continue
+                found += [f"{mod}:{sub.lineno} imports {n}" for n in names if n.split(".")[0] in sys.stdlib_module_names]
+    return sorted(set(found))
+
+
 def cli_layer(mods: dict[str, pathlib.Path]) -> tuple[dict[str, int], dict[str, int]]:
     """(lines of the CLI layer's modules, lines of those that import rl_zoo3), by module."""
 
@@ -156,10 +176,12 @@ def main() -> int:
     print(f"env modules that import anything above the env: {len(env_up)}")
     print(f"library modules that import the CLI layer: {len(library_cli)}")
     print("layer rules broken: " + str(len(bad)) + "".join(f"\n    {line}" for line in bad))
+    late = standard_library_in_functions(mods)
+    print("standard-library imports inside functions: " + str(len(late)) + "".join(f"\n    {line}" for line in late))
     for what, table in (("CLI layer", cli), ("its rl_zoo3-facing part", zoo)):
         listed = ", ".join(f"{m.removeprefix('sb3_mets.')} {n}" for m, n in table.items())
         print(f"{what}: {sum(table.values())} lines ({listed})")
-    return 1 if bad or loops else 0
+    return 1 if bad or loops or late else 0
 
 
 if __name__ == "__main__":

@@ -40,3 +40,11 @@ def test_the_checks_find_what_they_look_for():
 def test_every_module_has_a_layer_and_the_import_finder_sees_function_level_imports(graph):
     assert {layers.layer_of(m) for m in graph} == set(range(len(layers.LAYERS)))
     assert "sb3_mets.runs.flights" in graph["sb3_mets.runs.callbacks"]  # imported inside a method
+
+
+def test_the_standard_library_is_imported_at_the_top(tmp_path):
+    assert layers.standard_library_in_functions(layers.modules()) == []
+    planted = tmp_path / "planted.py"
+    planted.write_text("import os\n\n\ndef f():\n    import json\n    from collections import deque\n    import torch\n")
+    found = layers.standard_library_in_functions({"sb3_mets.planted": planted})
+    assert found == ["sb3_mets.planted:5 imports json", "sb3_mets.planted:6 imports collections"]

@@ -4,6 +4,7 @@ of a local Ray with 1 and with 2 workers."""
 from __future__ import annotations
 
 import os
+import tempfile
 import time
 
 __all__ = ["bench_grid", "run_grid_benchmarks"]
@@ -28,7 +29,6 @@ def bench_grid(workers: int, tmpdir: str, jobs: int = 4, budget: int = 6000) -> 
 
 
 def run_grid_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
-    import tempfile
 
     rows = []
     with tempfile.TemporaryDirectory() as tmpdir:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
+import json
 import os
 import shutil
 import signal
@@ -230,7 +232,6 @@ class EvalJob:
 
     def run(self) -> dict[str, Any]:
         """The evaluation's JSON (computed once; a later run reads the cached file)."""
-        import json
 
         from sb3_mets.runs.flights import fly
         from sb3_mets.runs.policies import load_policy
@@ -259,7 +260,6 @@ def _file_value(value: Any) -> str:
 
 
 def _sha256(path: str) -> str:
-    import hashlib
 
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()

@@ -3,10 +3,13 @@ rollouts on the PettingZoo env and the VecEnvs, resident memory, an actor's deci
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import statistics
+import subprocess
 import sys
+import tempfile
 import time
 from collections.abc import Callable
 from typing import Any
@@ -155,7 +158,6 @@ def _native_memory(copies: int, env_kwargs: dict) -> dict[str, float]:
     """Resident memory of a fresh process running the native VecEnv (SB3's ``METSVecEnv``, ``rss_mb``, of which
     ``rss_imports_mb`` before it was made) and of one running the same env without SB3 (``METSBatchEnv``,
     ``rss_batch_mb``: no torch)."""
-    import subprocess
 
     def probe(kind: str) -> dict[str, float]:
         args = [sys.executable, "-c", _MEMORY_PROBE, str(copies), json.dumps(env_kwargs), kind]
@@ -174,8 +176,6 @@ def print_row(row: dict[str, Any]) -> None:
 
 
 def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
-    import importlib.util
-    import tempfile
 
     rows = []
     cases = [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]

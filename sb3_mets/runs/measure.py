@@ -40,7 +40,6 @@ def machine_info() -> dict[str, Any]:
 def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = False) -> float:
     """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, of a saved and loaded
     ETS-MAPPO model (or, with ``onnx``, of its actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor`)."""
-    import os
 
     import torch as th
 
@@ -80,7 +79,6 @@ def bench_ego_latency(
         and loaded
     :param onnx: time the model's actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor` instead
     """
-    import os
 
     import torch as th
 
