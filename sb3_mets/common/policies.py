@@ -33,17 +33,24 @@ class ObsActorMixin:
         space = self.observation_space
         return (space["obs"] if isinstance(space, spaces.Dict) else space).shape[0]
 
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False):
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, action_masks=None):
         """SB3's ``predict``: ``observation`` is the Dict observation, or its flat ``"obs"`` part, for one UAV
-        (obs_size,) or a batch (n, obs_size). Returns (actions, state)."""
+        (obs_size,) or a batch (n, obs_size). ``action_masks`` ((9,) or (n, 9), the env's ``action_masks()``), as
+        sb3-contrib's ``MaskableActorCriticPolicy.predict`` takes them, go to ``_predict`` (a policy that masks
+        takes them there). Returns (actions, state)."""
         obs = np.asarray(obs_part(observation), dtype=np.float32)
         expected = self.obs_size
         if obs.ndim not in (1, 2) or obs.shape[-1] != expected:
             raise ValueError(
                 f"observation of shape {obs.shape} is invalid; allowed: ({expected},) for one UAV or (n, {expected})."
             )
+        masks = {}
+        if action_masks is not None:
+            rows = np.asarray(action_masks, dtype=bool).reshape(-1, self.action_space.n)
+            masks = {"action_masks": th.as_tensor(rows, device=self.device)}
         with th.inference_mode():
-            actions = self._predict(th.as_tensor(obs[None] if obs.ndim == 1 else obs, device=self.device), deterministic)
+            x = th.as_tensor(obs[None] if obs.ndim == 1 else obs, device=self.device)
+            actions = self._predict(x, deterministic, **masks)
         actions = actions.cpu().numpy()
         return (actions[0] if obs.ndim == 1 else actions), state
 

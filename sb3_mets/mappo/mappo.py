@@ -426,18 +426,11 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         return get_action_masks(env).astype(bool)
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = False, action_masks=None):
-        """SB3's ``predict``; with ``mask_known_obstacles`` and ``action_masks`` (n, 9) (the env's
-        ``action_masks()``, which evaluation passes), over the allowed moves only."""
-        if action_masks is None or not self.mask_known_obstacles:
-            return super().predict(observation, state, episode_start, deterministic)
-        obs = np.asarray(observation["obs"] if isinstance(observation, dict) else observation, dtype=np.float32)
-        single = obs.ndim == 1
-        with th.inference_mode():
-            masks = th.as_tensor(np.asarray(action_masks, dtype=bool).reshape(-1, self.action_space.n), device=self.device)
-            obs_tensor = th.as_tensor(obs[None] if single else obs, device=self.device)
-            distribution = self.policy.action_distribution(obs_tensor, masks)
-            actions = distribution.get_actions(deterministic=deterministic).cpu().numpy()
-        return (actions[0] if single else actions), state
+        """SB3's ``predict``; with ``mask_known_obstacles``, over the moves ``action_masks`` (the env's
+        ``action_masks()``, which evaluation passes) allows: handed to the policy's ``predict``, as sb3-contrib's
+        MaskablePPO does."""
+        masks = action_masks if self.mask_known_obstacles else None
+        return self.policy.predict(observation, state, episode_start, deterministic, action_masks=masks)
 
     # ------------------------------------------------------------------ training
     def train(self) -> None:

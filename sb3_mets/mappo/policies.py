@@ -198,11 +198,14 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         """Unnormalized log-probabilities of the 9 moves, (N, 9) (the masked moves' at -1e8: :func:`mask_logits`)."""
         return mask_logits(self.action_net(self.actor_net(self.actor_norm(obs.float()))), action_masks)
 
-    def _predict(self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False) -> th.Tensor:
+    def _predict(
+        self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False, action_masks: th.Tensor | None = None
+    ) -> th.Tensor:
+        """The actions of a batch, over the moves ``action_masks`` allows when given (MaskablePPO's ``_predict``)."""
         obs = obs_part(observation)
         if deterministic:  # the mode, without building a distribution object
-            return self.action_logits(obs).argmax(dim=-1)
-        return self.action_distribution(obs).get_actions(deterministic=False)
+            return self.action_logits(obs, action_masks).argmax(dim=-1)
+        return self.action_distribution(obs, action_masks).get_actions(deterministic=False)
 
     def forward(
         self, obs: dict[str, th.Tensor], deterministic: bool = False, action_masks: th.Tensor | None = None
