@@ -88,7 +88,6 @@ class METSExperimentManager(ExperimentManager):
     def from_args(cls, args, **ours) -> METSExperimentManager:
         """The manager of rl_zoo3's ``train()`` for its parsed flags: each flag given to the parameter of its name,
         the few whose names differ by hand; ``ours``: this class's own parameters."""
-
         same = [name for name in inspect.signature(ExperimentManager.__init__).parameters if name not in ("self", "args")]
         return cls(
             args,
@@ -108,7 +107,6 @@ class METSExperimentManager(ExperimentManager):
         then what the algorithm needs (the Zoo replaces them). Everything is checked before the hyperparameters
         are printed and before any folder exists. Read here, not by rl_zoo3's (``yaml.safe_load`` of the file),
         which cannot read a run's own ``config.yml`` (OrderedDicts, no env-id keys)."""
-
         entry = read_zoo_entry(self.config, self.env_name.gym_id, self.algo)  # -conf FILE, or zoo_configs/ALGO.yml
         hyperparams = dict(entry)
         if self.storage and self.study_name and self.trial_id is not None:
@@ -242,7 +240,6 @@ class METSExperimentManager(ExperimentManager):
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv):
         """rl_zoo3's (``-i``, ``--resume``), refusing a model made by another sb3_mets algorithm first."""
-
         from sb3_mets.common.provenance import WrongModelError, check_model
 
         flag = f"--resume {self.resume_run}: " if self.resume_run else "-i "

@@ -137,7 +137,6 @@ def open_study(storage: str | None, study_name: str | None, sampler, pruner, att
     URL or memory (None), tried again when workers started together race to create a database's tables: the
     losers get a unique-key violation or a "relation ... already exists" (PostgreSQL's DuplicateTable) and find
     the tables there the next time."""
-
     import optuna
 
     if storage is not None and storage.endswith(".log"):
@@ -210,7 +209,6 @@ def run_trial(manager, trial) -> float:
 def write_study_report(study, prefix: str, metric: str) -> list[str]:
     """``prefix``.csv (one row per trial: number, state, value, params, times) and, when trials have finished,
     ``prefix``_history.png and ``prefix``_importances.png (Optuna's matplotlib plots)."""
-
     from sb3_mets.common.io import atomic_open, write_csv
 
     names = sorted({k for t in study.trials for k in t.params})

@@ -124,7 +124,6 @@ def _budget(text: str) -> int:
 def _experiment_manager(args: argparse.Namespace, optimize_metric: str, resume: str | None):
     """rl_zoo3's ``train()`` from its parsed flags up to the experiment manager (ours): the gym packages imported,
     a seed drawn when none is given, torch's threads set, and the manager made from the flags."""
-
     import numpy as np
     from stable_baselines3.common.utils import set_random_seed
 

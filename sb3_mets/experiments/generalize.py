@@ -10,9 +10,7 @@ observation allows (3 UAVs on the 20 × 20 map) and are marked "—" where it do
 
 from __future__ import annotations
 
-import json
 import os
-import tempfile
 from typing import Any
 
 import numpy as np
@@ -160,40 +158,34 @@ def run_generalize(
 
 
 def _decision_times(out: str, model_path: str, calls: int, report) -> list[dict[str, Any]]:
-    """Fig. 11's cases (3–10 UAVs on 20 × 20, 3 UAVs on maps of side 20–50) that the trained model's ranges hold,
+    """Fig. 11's cases that the trained model's ranges hold (its own team and map, for a model of one scenario),
     timed on that one model: per UAV, its ``predict``, the exported actor's (with onnxruntime) and the ego
     observation; cached in ``out/generalize_decision_times.json``."""
-    from sb3_mets.common.io import write_json
     from sb3_mets.common.provenance import saved_data
     from sb3_mets.envs.scenarios import ScenarioRanges
-    from sb3_mets.runs.measure import bench_ego_latency
+    from sb3_mets.experiments.paper import decision_times
+    from sb3_mets.runs.measure import FIG11_CASES, bench_ego_latency
+
+    data = saved_data(model_path)
+    config = data.get("env_config") or {}
+    own = {"n_uavs": [config.get("n_uavs", 3)] * 2, "map_side": [(config.get("grid_size") or (20, 20))[0]] * 2}
+    ranges = ScenarioRanges.of(data.get("scenario_ranges") or own)
+    cases = [
+        (u, g)
+        for u, g in FIG11_CASES
+        if ranges.n_uavs[0] <= u <= ranges.n_uavs[1] and ranges.map_side[0] <= g <= ranges.map_side[1]
+    ]
+
+    def time_case(n_uavs: int, grid: int, tmp: str, onnx: bool) -> dict[str, float]:
+        decision, observation = bench_ego_latency(n_uavs, grid, calls, tmp, model_path=model_path)
+        row = {"ms_per_uav": 1e3 * decision, "obs_ms_per_uav": 1e3 * observation}
+        if onnx:
+            row["onnx_ms_per_uav"] = 1e3 * bench_ego_latency(n_uavs, grid, calls, tmp, model_path, onnx=True)[0]
+        return row
 
     path = os.path.join(out, "generalize_decision_times.json")
-    if os.path.isfile(path):
-        with open(path) as f:
-            return json.load(f)
-    ranges = ScenarioRanges.of(saved_data(model_path).get("scenario_ranges") or {"n_uavs": [3, 3], "map_side": [20, 20]})
-    cases = [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]
-    cases = [
-        (u, g) for u, g in cases if ranges.n_uavs[0] <= u <= ranges.n_uavs[1] and ranges.map_side[0] <= g <= ranges.map_side[1]
-    ]
-    report(f"timing the trained model's decisions per UAV on {len(cases)} of Fig. 11's cases")
-    try:
-        import onnxruntime  # noqa: F401
-
-        onnx = True
-    except ImportError:
-        onnx = False
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for n_uavs, grid in cases:
-            decision, observation = bench_ego_latency(n_uavs, grid, calls, tmp, model_path=model_path)
-            row = {"n_uavs": n_uavs, "grid": grid, "ms_per_uav": 1e3 * decision, "obs_ms_per_uav": 1e3 * observation}
-            if onnx:
-                row["onnx_ms_per_uav"] = 1e3 * bench_ego_latency(n_uavs, grid, calls, tmp, model_path, onnx=True)[0]
-            rows.append(row)
-    write_json(path, rows)
-    return rows
+    what = f"timing the trained model's decisions per UAV on {len(cases)} of Fig. 11's cases"
+    return decision_times(path, cases, time_case, what, report)
 
 
 def _metric_table(results, rows, learners, metric: str, title: str) -> Table:

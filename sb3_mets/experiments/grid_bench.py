@@ -29,7 +29,6 @@ def bench_grid(workers: int, tmpdir: str, jobs: int = 4, budget: int = 6000) -> 
 
 
 def run_grid_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
-
     rows = []
     with tempfile.TemporaryDirectory() as tmpdir:
         for workers in (1, 2):

@@ -232,7 +232,6 @@ class EvalJob:
 
     def run(self) -> dict[str, Any]:
         """The evaluation's JSON (computed once; a later run reads the cached file)."""
-
         from sb3_mets.runs.flights import fly
         from sb3_mets.runs.policies import load_policy
         from sb3_mets.runs.stats import write_evaluation
@@ -260,7 +259,6 @@ def _file_value(value: Any) -> str:
 
 
 def _sha256(path: str) -> str:
-
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()
 

@@ -11,6 +11,7 @@ run only computes what is missing.
 from __future__ import annotations
 
 import calendar
+import importlib.util
 import json
 import math
 import os
@@ -273,32 +274,35 @@ def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, 
     return figs
 
 
-def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
-    """Decision time per UAV (cached in ``out/decision_times.json``): ETS-MAPPO actors for 3–10 UAVs on a 20 × 20
-    map and 3 UAVs on 20–50 maps, one UAV's observation in, its action out (as the benchmark): the SB3 model's
-    ``predict`` and, with onnxruntime installed, the exported actor's."""
-    from sb3_mets.runs.measure import bench_latency
-
-    path = os.path.join(out, "decision_times.json")
+def decision_times(path: str, cases, time_case: Callable, what: str, report) -> list[dict[str, Any]]:
+    """Decision time per UAV on ``cases`` ((UAVs, map side) pairs), cached in ``path``: each case's row is
+    ``{"n_uavs", "grid"}`` and what ``time_case(n_uavs, grid, tmpdir, onnx)`` measures (ms), ``onnx`` telling
+    whether onnxruntime is installed (the deploy extra), so that the exported actor is timed too."""
     if os.path.isfile(path):
         with open(path) as f:
             return json.load(f)
-    report("timing decisions per UAV (Fig. 11)")
-    try:  # the exported actor too, with the deploy extra
-        import onnxruntime  # noqa: F401
-
-        onnx = True
-    except ImportError:
-        onnx = False
-    rows = []
+    report(what)
+    onnx = importlib.util.find_spec("onnxruntime") is not None
     with tempfile.TemporaryDirectory() as tmp:
-        for n_uavs, grid in [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]:
-            row = {"n_uavs": n_uavs, "grid": grid, "ms_per_uav": 1e3 * bench_latency(n_uavs, grid, calls, tmp)}
-            if onnx:
-                row["onnx_ms_per_uav"] = 1e3 * bench_latency(n_uavs, grid, calls, tmp, onnx=True)
-            rows.append(row)
+        rows = [{"n_uavs": n_uavs, "grid": grid, **time_case(n_uavs, grid, tmp, onnx)} for n_uavs, grid in cases]
     write_json(path, rows)
     return rows
+
+
+def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
+    """Fig. 11 (cached in ``out/decision_times.json``): ETS-MAPPO actors on each of its cases, one UAV's
+    observation in, its action out (as the benchmark): the SB3 model's ``predict`` and, with onnxruntime
+    installed, the exported actor's."""
+    from sb3_mets.runs.measure import FIG11_CASES, bench_latency
+
+    def time_case(n_uavs: int, grid: int, tmp: str, onnx: bool) -> dict[str, float]:
+        row = {"ms_per_uav": 1e3 * bench_latency(n_uavs, grid, calls, tmp)}
+        if onnx:
+            row["onnx_ms_per_uav"] = 1e3 * bench_latency(n_uavs, grid, calls, tmp, onnx=True)
+        return row
+
+    path = os.path.join(out, "decision_times.json")
+    return decision_times(path, FIG11_CASES, time_case, "timing decisions per UAV (Fig. 11)", report)
 
 
 def _write_report(out, tables, figures, failures, budget, seeds, params=None) -> None:

@@ -21,6 +21,7 @@ import numpy as np
 import torch as th
 from torch.nn import functional as F
 
+from sb3_mets.common.policies import obs_part
 from sb3_mets.heuristics.greedy_entropy import GreedyEntropy
 
 __all__ = ["planner_actions", "dagger"]
@@ -85,7 +86,7 @@ def dagger(
             f"allowed: rounds, epochs, batch_size >= 1 and timesteps >= rounds x {venv.num_envs} slots."
         )
     rng = np.random.default_rng(seed)
-    masked = bool(model.mask_known_obstacles)
+    masked = bool(model.mask_known_obstacles)  # then every step's masks are kept, for the fit
     steps_per_round = timesteps // rounds // venv.num_envs
     obs_rows, move_rows, mask_rows, log = [], [], [], []
     venv = venv.unwrapped  # past the monitor: these episodes are the planner's, not the learner's
@@ -93,9 +94,8 @@ def dagger(
     for k in range(rounds):
         beta = 0.5**k
         for _ in range(steps_per_round):
-            actor_obs = obs["obs"] if isinstance(obs, dict) else obs
-            masks = venv.env_method("action_masks") if masked else None
-            masks = None if masks is None else np.stack(masks).astype(bool)
+            actor_obs = obs_part(obs)
+            masks = model._action_masks(venv)  # None unless the model masks
             moves = planner_actions(venv)
             kept = slice(None) if masks is None else masks[np.arange(len(moves)), moves]  # a move it may take
             obs_rows.append(actor_obs[kept].astype(np.float16))

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.runs.measure import bench_ego_latency, bench_latency
+from sb3_mets.runs.measure import FIG11_CASES, bench_ego_latency, bench_latency
 
 __all__ = [
     "pin",
@@ -176,9 +176,8 @@ def print_row(row: dict[str, Any]) -> None:
 
 
 def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
-
     rows = []
-    cases = [(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)]
+    cases = FIG11_CASES
     runtimes = ["sb3"] + (["onnx"] if importlib.util.find_spec("onnxruntime") else [])
     with tempfile.TemporaryDirectory() as tmpdir:
         for n_uavs, grid in cases:

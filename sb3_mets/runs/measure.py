@@ -11,7 +11,10 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["machine_info", "bench_latency", "bench_ego_latency"]
+__all__ = ["FIG11_CASES", "machine_info", "bench_latency", "bench_ego_latency"]
+
+#: Fig. 11's cases, (UAVs, map side): 3–10 UAVs on the 20 × 20 map, and 3 UAVs on maps of side 30, 40 and 50
+FIG11_CASES = tuple([(u, 20) for u in range(3, 11)] + [(3, g) for g in (30, 40, 50)])
 
 
 def machine_info() -> dict[str, Any]:
@@ -40,7 +43,6 @@ def machine_info() -> dict[str, Any]:
 def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = False) -> float:
     """Median seconds per UAV decision: one UAV's observation -> ``predict`` -> its action, of a saved and loaded
     ETS-MAPPO model (or, with ``onnx``, of its actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor`)."""
-
     import torch as th
 
     from sb3_mets.envs import make_vec_env
@@ -79,7 +81,6 @@ def bench_ego_latency(
         and loaded
     :param onnx: time the model's actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor` instead
     """
-
     import torch as th
 
     from sb3_mets.envs import make_vec_env
@@ -90,6 +91,7 @@ def bench_ego_latency(
         venv = make_vec_env(1, seed=0, obs_type="ego_dict", **scenario)
         model_path = os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.zip")
         EgoMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(model_path)
+        venv.close()
     model = EgoMAPPO.load(model_path, device="cpu")
     venv = make_vec_env(1, seed=0, **{**model.env_config, **scenario})
     obs = venv.reset()

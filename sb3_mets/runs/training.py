@@ -216,7 +216,6 @@ class Continuing:
 
 def check_writable(folder: str) -> None:
     """A RunError before training, not after it, when the log folder cannot be written."""
-
     try:
         os.makedirs(folder, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".write_test_"):
@@ -228,7 +227,6 @@ def check_writable(folder: str) -> None:
 def discard_empty_run(run_folder: str) -> None:
     """Remove a run folder that holds no model (a training that failed before saving any), and its algorithm's
     folder if that run was all it held: no empty runs are left to be found as the latest."""
-
     if not os.path.isdir(run_folder) or any(name.endswith(".zip") for name in os.listdir(run_folder)):
         return
     shutil.rmtree(run_folder, ignore_errors=True)
