@@ -22,7 +22,7 @@ from rl_zoo3.utils import ALGOS as ZOO_ALGOS
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mets.algos import ALGOS
-from sb3_mets.envs import METSConfig, make_vec_env
+from sb3_mets.envs import METSConfig, build_vec_env
 from sb3_mets.envs.vec_env import vec_env_slots
 from sb3_mets.hpo import CONVERTERS, SAMPLERS, open_study, run_trial, write_study_report
 from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
@@ -53,7 +53,7 @@ EVAL_SEED_OFFSET = 100_000
 class METSExperimentManager(ExperimentManager):
     """The RL Zoo's experiment manager for sb3_mets algorithms on METS-v1.
 
-    :param vec_env_kind: how VecEnvs are built: "native" or "supersuit" (``make_vec_env``'s ``vec_env``)
+    :param vec_env_kind: how VecEnvs are built: "native" or "supersuit" (``build_vec_env``'s ``vec_env``)
     :param resume_run: a run folder to continue (``--resume``): its model, timestep count, schedules and logs
     :param optimize_metric: what an Optuna trial maximizes: a METS metric's mean over the evaluation episodes
     Other parameters: as rl_zoo3's ``ExperimentManager`` (``config`` defaults to ``zoo_configs/ALGO.yml``).
@@ -154,7 +154,8 @@ class METSExperimentManager(ExperimentManager):
         kwargs = self.eval_env_kwargs if eval_env else self.env_kwargs
         seed = self.eval_seed if eval_env else self.seed
         append = self.resume_run is not None and not eval_env
-        return make_vec_env(n_envs, seed=seed, monitor_dir=log_dir, vec_env=self.vec_env_kind, monitor_append=append, **kwargs)
+        kind = self.vec_env_kind
+        return build_vec_env(n_envs, seed=seed, monitor_dir=log_dir, vec_env=kind, monitor_append=append, **kwargs)
 
     def create_callbacks(self) -> None:
         """rl_zoo3's progress bar and checkpoints, with ``--save-freq`` in agent-steps (rl_zoo3 divides it by the

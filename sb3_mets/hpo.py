@@ -22,7 +22,9 @@ import time
 import warnings
 from typing import Any
 
-__all__ = ["SAMPLERS", "CONVERTERS", "OPTIMIZE_METRICS", "open_study", "run_trial", "write_study_report"]
+from sb3_mets.algos import LEARNERS
+
+__all__ = ["SAMPLERS", "CONVERTERS", "SPACES", "OPTIMIZE_METRICS", "open_study", "run_trial", "write_study_report"]
 
 #: what a trial maximizes: the mean over the evaluation episodes of a METS metric
 OPTIMIZE_METRICS = ("episode_reward", "coverage_rate", "first_searches")
@@ -97,39 +99,19 @@ def _sampler(space, convert):
     return sample
 
 
-CONVERTERS = {
-    "mappo": convert_mappo_params,
-    "gcla_mappo": convert_mappo_params,
-    "stee_mappo": convert_mappo_params,
-    "ets_mappo": convert_mappo_params,
-    "ets_mappo_conv": convert_mappo_params,
-    "stee_mappo_masked": convert_mappo_params,
-    "ets_mappo_masked": convert_mappo_params,
-    "iql": convert_plain,
-    "qmix": convert_plain,
-    "maddpg": convert_maddpg_params,
-    "matd3": convert_maddpg_params,
-    "ippo": convert_plain,
-    "ippo_lstm": convert_plain,
-    "ippo_masked": convert_plain,
+#: the search spaces by name (a learner names its own: ``LearnerSpec.search_space``): the parameters a trial
+#: samples, and how they become the learner's hyperparameters
+SPACES = {
+    "mappo": (lambda t: _mappo_space(t, stee=False), convert_mappo_params),
+    "stee_mappo": (lambda t: _mappo_space(t, stee=True), convert_mappo_params),
+    "q": (_q_space, convert_plain),
+    "maddpg": (_maddpg_space, convert_maddpg_params),
+    "ppo": (_ppo_space, convert_plain),
 }
-SAMPLERS = {
-    "mappo": _sampler(lambda t: _mappo_space(t, stee=False), convert_mappo_params),
-    "gcla_mappo": _sampler(lambda t: _mappo_space(t, stee=False), convert_mappo_params),
-    "stee_mappo": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
-    "ets_mappo": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
-    "ets_mappo_conv": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
-    "stee_mappo_masked": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
-    "ets_mappo_masked": _sampler(lambda t: _mappo_space(t, stee=True), convert_mappo_params),
-    "ego_mappo": _sampler(lambda t: _mappo_space(t, stee=False), convert_mappo_params),
-    "iql": _sampler(_q_space, convert_plain),
-    "qmix": _sampler(_q_space, convert_plain),
-    "maddpg": _sampler(_maddpg_space, convert_maddpg_params),
-    "matd3": _sampler(_maddpg_space, convert_maddpg_params),
-    "ippo": _sampler(_ppo_space, convert_plain),
-    "ippo_lstm": _sampler(_ppo_space, convert_plain),
-    "ippo_masked": _sampler(_ppo_space, convert_plain),
-}
+
+#: every learner's sampler and converter, as the RL Zoo's ``HYPERPARAMS_SAMPLER`` and ``HYPERPARAMS_CONVERTER`` take them
+SAMPLERS = {name: _sampler(*SPACES[spec.search_space]) for name, spec in LEARNERS.items()}
+CONVERTERS = {name: SPACES[spec.search_space][1] for name, spec in LEARNERS.items()}
 
 
 def open_study(storage: str | None, study_name: str | None, sampler, pruner, attempts: int = 5):

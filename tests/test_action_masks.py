@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from handmade import act, crafted
 
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.envs.geometry import ACTION_DELTAS
 
 STAY = 8
@@ -53,7 +53,7 @@ def test_masks_never_use_unknown_obstacles_and_follow_discovery():
 
 @pytest.mark.parametrize("kind", ["native", "supersuit"])
 def test_vec_envs_give_one_mask_per_slot(kind):
-    venv = make_vec_env(3, seed=4, vec_env=kind, n_obstacles=40)
+    venv = build_vec_env(3, seed=4, vec_env=kind, n_obstacles=40)
     venv.reset()
     rng = np.random.default_rng(0)
     for _ in range(10):
@@ -65,8 +65,8 @@ def test_vec_envs_give_one_mask_per_slot(kind):
             cell = venv.get_attr("uav_cells", s)[0][uav]
             assert masks[s].tolist() == _expected(tuple(cell), [tuple(o) for o in known])
         venv.step(rng.integers(0, 9, 9))
-    native = make_vec_env(3, seed=4, n_obstacles=40)
-    superv = make_vec_env(3, seed=4, vec_env="supersuit", n_obstacles=40)
+    native = build_vec_env(3, seed=4, n_obstacles=40)
+    superv = build_vec_env(3, seed=4, vec_env="supersuit", n_obstacles=40)
     native.reset(), superv.reset()
     for _ in range(5):
         assert np.array_equal(native.action_masks(), superv.action_masks())
@@ -91,7 +91,7 @@ def test_maskable_ppo_never_takes_a_masked_move():
             self.checked += int((~masks).any(axis=1).sum())
             return True
 
-    venv = make_vec_env(2, seed=3, n_obstacles=60, max_steps=20)
+    venv = build_vec_env(2, seed=3, n_obstacles=60, max_steps=20)
     check = CheckMasks()
     MaskablePPO("MlpPolicy", venv, n_steps=40, batch_size=80, n_epochs=1, seed=1).learn(480, callback=check)
     assert check.checked > 20  # slots that had a masked move

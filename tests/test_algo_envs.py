@@ -56,13 +56,36 @@ def test_each_learner_declares_its_name_and_what_it_reads():
     assert ALGO_ENV_KWARGS["iql"] == ALGO_ENV_KWARGS["ippo"] == {"obs_type": "flat", "gcla": False}
 
 
-def test_the_env_layer_builds_what_a_learner_requires():
-    from sb3_mets.envs import make_vec_env as env_make_vec_env
+def test_every_reader_takes_a_learners_needs_from_its_one_declaration():
+    """The CLIs' names, the env values, the tables' labels and the search spaces all come from the registry's
+    LEARNERS: a learner declared there is known everywhere."""
+    from sb3_mets.algos import LABELS, LEARNERS, PLANNERS
+    from sb3_mets.hpo import CONVERTERS, SAMPLERS, SPACES
 
-    venv = env_make_vec_env(1, required={"obs_type": "dict"}, required_by="MyLearner", max_steps=12)
+    assert set(ALGOS) == set(LEARNERS) == set(SAMPLERS) == set(CONVERTERS)
+    assert set(LABELS) == set(LEARNERS) | set(PLANNERS) and len(set(LABELS.values())) == len(LABELS)
+    for name, spec in LEARNERS.items():
+        assert spec.name == name and spec.search_space in SPACES and LABELS[name] == spec.label
+        assert ALGOS[name] is spec.cls and ALGO_ENV_KWARGS[name] == dict(spec.env_reads)
+
+
+def test_a_gcla_mismatch_names_the_variant_for_that_env():
+    from sb3_mets.mappo import EgoMAPPO, ETSMAPPOConv, STEEMAPPOMasked
+
+    with pytest.raises(ValueError, match=r"make the env with gcla=False, or use ets_mappo_masked for this env"):
+        STEEMAPPOMasked("MAPPOPolicy", make_vec_env(1, obs_type="dict", gcla=True))
+    with pytest.raises(ValueError, match=r"make the env with gcla=True, or use stee_mappo for this env"):
+        ETSMAPPO("MAPPOPolicy", make_vec_env(1, obs_type="dict", gcla=False))
+    assert ETSMAPPOConv.variant_with(gcla=False) is None and EgoMAPPO.variant_with(gcla=True) is None
+
+
+def test_the_env_layer_builds_what_a_learner_requires():
+    from sb3_mets.envs import build_vec_env
+
+    venv = build_vec_env(1, required={"obs_type": "dict"}, required_by="MyLearner", max_steps=12)
     assert venv.mets_config.obs_type == "dict" and venv.mets_config.max_steps == 12
     with pytest.raises(ValueError, match=r"MyLearner runs with obs_type='dict', but obs_type='flat' was given"):
-        env_make_vec_env(1, required={"obs_type": "dict"}, required_by="MyLearner", obs_type="flat")
+        build_vec_env(1, required={"obs_type": "dict"}, required_by="MyLearner", obs_type="flat")
 
 
 def test_a_subclass_finds_its_registered_name():

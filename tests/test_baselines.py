@@ -14,7 +14,7 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, BASELINES
 from sb3_mets.common.joint_buffer import JointReplayBuffer
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.heuristics import GreedyEntropy, Lawnmower
 from sb3_mets.maddpg import gumbel_softmax_actions
 from sb3_mets.qmix import QMixer
@@ -23,7 +23,7 @@ SMALL = dict(buffer_size=400, learning_starts=120, batch_size=32, target_update_
 
 
 def _venv(algo, copies=2, seed=0, **kw):
-    return make_vec_env(copies, seed=seed, max_steps=15, agent_id=True, **{**ALGO_ENV_KWARGS[algo], **kw})
+    return build_vec_env(copies, seed=seed, max_steps=15, agent_id=True, **{**ALGO_ENV_KWARGS[algo], **kw})
 
 
 # ---------------------------------------------------------------------------- each learner
@@ -221,9 +221,9 @@ def test_joint_replay_keeps_terminal_observations_when_it_wraps():
 
 def test_joint_learners_refuse_a_flat_env_and_bad_values():
     with pytest.raises(ValueError, match="obs_type='dict'"):
-        BASELINES["qmix"](env=make_vec_env(1, seed=0), seed=0)
+        BASELINES["qmix"](env=build_vec_env(1, seed=0), seed=0)
     with pytest.raises(ValueError, match="batch_size=0 must be >= 1"):
-        BASELINES["iql"](env=make_vec_env(1, seed=0), batch_size=0)
+        BASELINES["iql"](env=build_vec_env(1, seed=0), batch_size=0)
     with pytest.raises(ValueError, match="policy_delay=0"):
         BASELINES["matd3"](env=_venv("matd3"), policy_delay=0)
     with pytest.raises(ValueError, match="td_loss='l1' is not supported; allowed: 'mse', 'huber'"):
@@ -286,7 +286,7 @@ def test_train_cli_end_to_end(algo, tmp_path):
 
 # ---------------------------------------------------------------------------- planners
 def test_lawnmower_covers_an_obstacle_free_default_map_in_50_steps():
-    venv = make_vec_env(4, seed=300, n_obstacles=0)
+    venv = build_vec_env(4, seed=300, n_obstacles=0)
     planner = Lawnmower(venv)
     obs = venv.reset()
     for _ in range(50):
@@ -299,7 +299,7 @@ def test_greedy_entropy_keeps_d_safe_from_known_obstacles():
     from sb3_mets.envs.core import ACTION_DELTAS
 
     copies, n = 6, 12
-    venv = make_vec_env(copies, seed=21, n_obstacles=12, grid_size=(n, n), max_steps=60)
+    venv = build_vec_env(copies, seed=21, n_obstacles=12, grid_size=(n, n), max_steps=60)
     config, core, planner = venv.config, venv.core, GreedyEntropy(venv)
     obs, checked = venv.reset(), 0
     for _ in range(120):

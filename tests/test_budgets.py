@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.runs.training import budget_overshoot
 
 
 def _venv(algo):
-    return make_vec_env(2, seed=0, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS[algo])  # 6 slots
+    return build_vec_env(2, seed=0, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS[algo])  # 6 slots
 
 
 @pytest.mark.parametrize(

@@ -55,11 +55,11 @@ def test_a_learners_breakdown_says_how_sure_it_was(algo, policy):
     on the masked moves is about their share, counted here from the env's masks before each step."""
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import mets_v1
-    from sb3_mets.envs.vec_env import make_vec_env
+    from sb3_mets.envs.vec_env import build_vec_env
     from sb3_mets.runs.flights import pettingzoo_flight
 
     kwargs = {**ALGO_ENV_KWARGS[algo], "agent_id": algo == "ippo"}
-    model = ALGOS[algo](policy, make_vec_env(1, seed=0, **kwargs), seed=0, n_steps=50, batch_size=50)
+    model = ALGOS[algo](policy, build_vec_env(1, seed=0, **kwargs), seed=0, n_steps=50, batch_size=50)
     _, counts = fly_counting_collisions(model, kwargs, 2, seed=1000)
     assert counts["avoidable"] > 0 and counts["move_prob"] == pytest.approx(1 / 9, abs=0.02)
     env, shares = mets_v1.parallel_env(**kwargs), []

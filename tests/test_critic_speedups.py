@@ -13,7 +13,7 @@ from sb3_mets.common.conv_lstm import ConvLSTM
 from sb3_mets.common.extractors import STEEExtractor
 from sb3_mets.common.noisy import NoisyLinear
 from sb3_mets.common.speedups import avg_pool_by_matmul, avg_pool_matrix, per_cell_linear, unroll_conv_lstm
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import ETSMAPPO
 
 TOL = 1e-5
@@ -190,7 +190,7 @@ def test_stee_parameters_and_saved_state_keep_their_names():
 
 
 def test_saved_ets_mappo_model_loads_with_the_same_critic_values(tmp_path):
-    venv = make_vec_env(2, seed=0, obs_type="dict", gcla=True)
+    venv = build_vec_env(2, seed=0, obs_type="dict", gcla=True)
     model = ETSMAPPO("MAPPOPolicy", venv, n_steps=10, batch_size=30, n_epochs=1, seed=0)
     model.learn(60)
     model.save(tmp_path / "ets.zip")

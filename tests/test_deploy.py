@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import MAPPO_VARIANTS
 from sb3_mets.runs.onnx_export import export_actor, sample_observations
 
@@ -19,7 +19,7 @@ pytest.importorskip("onnxruntime")
 
 def _model(algo):
     kwargs = {"max_steps": 12, "agent_id": True, **ALGO_ENV_KWARGS[algo]}
-    venv = make_vec_env(2, seed=0, **kwargs)
+    venv = build_vec_env(2, seed=0, **kwargs)
     if algo in MAPPO_VARIANTS:
         model = ALGOS[algo]("MAPPOPolicy", venv, n_steps=10, batch_size=60, n_epochs=1, seed=0).learn(60)
     else:
@@ -51,7 +51,7 @@ def test_onnx_actor_gives_the_models_actions(algo, tmp_path):
 def test_a_masked_actor_chooses_among_the_allowed_moves_as_the_model_does(tmp_path):
     from sb3_mets.deploy import OnnxActor
 
-    venv = make_vec_env(2, seed=0, max_steps=12, agent_id=True, **ALGO_ENV_KWARGS["stee_mappo_masked"])
+    venv = build_vec_env(2, seed=0, max_steps=12, agent_id=True, **ALGO_ENV_KWARGS["stee_mappo_masked"])
     model = ALGOS["stee_mappo_masked"]("MAPPOPolicy", venv, n_steps=10, batch_size=60, n_epochs=1, seed=0).learn(60)
     env_kwargs = dict(model.env_config)
     onnx_path, _ = export_actor(model, str(tmp_path / "actor.onnx"), "stee_mappo_masked", env_kwargs)

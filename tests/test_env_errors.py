@@ -126,9 +126,9 @@ def test_integer_valued_floats_and_numpy_ints_are_accepted():
     ],
 )
 def test_vec_envs_name_bad_actions(kind, actions, message):
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs import build_vec_env
 
-    venv = make_vec_env(2, seed=0, vec_env=kind)
+    venv = build_vec_env(2, seed=0, vec_env=kind)
     venv.reset()
     with pytest.raises(ValueError) as err:
         venv.step(actions)

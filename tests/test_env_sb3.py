@@ -11,14 +11,14 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.logger import configure
 
-from sb3_mets.envs import METRIC_KEYS, make_vec_env, mets_v1
+from sb3_mets.envs import METRIC_KEYS, build_vec_env, mets_v1
 from sb3_mets.runs.callbacks import METSMetricsCallback
 
 pytestmark = pytest.mark.parametrize("kind", ["supersuit", "native"])
 
 
 def _ppo_parameters(kind, seed, **kwargs):
-    venv = make_vec_env(2, seed=1, vec_env=kind, **kwargs)
+    venv = build_vec_env(2, seed=1, vec_env=kind, **kwargs)
     policy = "MultiInputPolicy" if kwargs.get("obs_type") == "dict" else "MlpPolicy"
     model = PPO(policy, venv, n_steps=64, batch_size=64, n_epochs=1, seed=seed)  # seed= calls venv.seed()
     model.learn(256)
@@ -37,7 +37,7 @@ def test_ppo_with_a_seed_is_reproducible(kind, obs_type):
 
 
 def test_dict_variant_carries_the_agent_specific_state(kind):
-    venv = make_vec_env(2, seed=1, obs_type="dict", vec_env=kind)
+    venv = build_vec_env(2, seed=1, obs_type="dict", vec_env=kind)
     assert set(venv.observation_space.spaces) == {"obs", "state"}
     obs = venv.reset()
     for copy in range(2):
@@ -51,7 +51,7 @@ def test_dict_variant_carries_the_agent_specific_state(kind):
 
 
 def test_slots_are_copies_times_agents_in_order(kind):
-    venv = make_vec_env(2, seed=10, vec_env=kind)
+    venv = build_vec_env(2, seed=10, vec_env=kind)
     obs = venv.reset()
     assert venv.num_envs == 6 and obs.shape == (6, 487)
     for copy in range(2):
@@ -71,7 +71,7 @@ def test_slots_are_copies_times_agents_in_order(kind):
 
 
 def _trace(seed, kind, steps=60):
-    venv = make_vec_env(2, seed=seed, vec_env=kind)
+    venv = build_vec_env(2, seed=seed, vec_env=kind)
     rng = np.random.default_rng(0)
     out = [venv.reset()]
     for _ in range(steps):
@@ -87,14 +87,14 @@ def test_same_seed_same_trajectories_other_seed_different(kind):
 
 
 def test_reset_with_seed_argument(kind):
-    venv = make_vec_env(1, vec_env=kind)
+    venv = build_vec_env(1, vec_env=kind)
     first = venv.reset(seed=5)
     venv.step(np.zeros(3, dtype=int))
     assert np.array_equal(venv.reset(seed=5), first)
 
 
 def test_time_limit_is_truncation_with_terminal_observation(tmp_path, kind):
-    venv = make_vec_env(2, seed=0, max_steps=5, monitor_dir=str(tmp_path), vec_env=kind)
+    venv = build_vec_env(2, seed=0, max_steps=5, monitor_dir=str(tmp_path), vec_env=kind)
     venv.reset()
     for t in range(5):
         obs, rew, dones, infos = venv.step(np.full(6, 7))
@@ -117,7 +117,7 @@ def test_time_limit_is_truncation_with_terminal_observation(tmp_path, kind):
 
 
 def test_metrics_reach_sb3_logger(tmp_path, kind):
-    venv = make_vec_env(1, seed=0, max_steps=10, vec_env=kind)
+    venv = build_vec_env(1, seed=0, max_steps=10, vec_env=kind)
     model = PPO("MlpPolicy", venv, n_steps=40, batch_size=60, n_epochs=1, seed=0)
     model.set_logger(configure(str(tmp_path), ["csv"]))
     model.learn(240, callback=METSMetricsCallback(n_uavs=3))
@@ -131,8 +131,8 @@ def test_metrics_reach_sb3_logger(tmp_path, kind):
 
 
 def test_get_attr_and_bad_copies(kind):
-    venv = make_vec_env(2, seed=0, gcla=True, vec_env=kind)
+    venv = build_vec_env(2, seed=0, gcla=True, vec_env=kind)
     assert venv.get_attr("config")[0].gcla and len(venv.get_attr("config")) == 6
     assert venv.mets_config.gcla
     with pytest.raises(ValueError, match="n_copies"):
-        make_vec_env(0, vec_env=kind)
+        build_vec_env(0, vec_env=kind)

@@ -14,7 +14,7 @@ import pytest
 
 import sb3_mets
 from sb3_mets.common.provenance import env_version_problem
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.envs.registration import ENV_ID, EnvVersionError, env_module
 
 #: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
@@ -80,7 +80,7 @@ def models(tmp_path_factory):
     from sb3_mets.mappo import MAPPO
 
     folder = tmp_path_factory.mktemp("models")
-    venv = make_vec_env(1, seed=0, obs_type="dict", agent_id=True, max_steps=20)
+    venv = build_vec_env(1, seed=0, obs_type="dict", agent_id=True, max_steps=20)
     MAPPO("MAPPOPolicy", venv, n_steps=20, batch_size=60, n_epochs=1, seed=0).save(folder / "v1.zip")
     _edit_data(folder / "v1.zip", folder / "v0.zip", lambda data: data.update(env_id="METS-v0"))
     _edit_data(folder / "v1.zip", folder / "no_record.zip", lambda data: data.pop("env_id"))
@@ -120,7 +120,7 @@ def test_a_model_of_metsv0_refuses_to_load(models, name):
     message = "this model was trained on METS-v0, whose rules were retired; METS-v1 has other rules"
     with pytest.raises(EnvVersionError, match=message + ".*retrain it on METS-v1"):
         MAPPO.load(models / name)
-    venv = make_vec_env(1, seed=0, obs_type="dict", agent_id=True, max_steps=20)  # with an env as well: not a shape error
+    venv = build_vec_env(1, seed=0, obs_type="dict", agent_id=True, max_steps=20)  # with an env as well: not a shape error
     with pytest.raises(EnvVersionError, match=message):
         MAPPO.load(models / name, env=venv)
     buffer = io.BytesIO((models / name).read_bytes())

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_mets.envs import METRIC_KEYS, make_vec_env
+from sb3_mets.envs import METRIC_KEYS, build_vec_env
 
 #: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
 pytestmark = pytest.mark.xdist_group("test_evaluate")
@@ -49,7 +49,7 @@ def tiny_model(tmp_path_factory):
     from sb3_mets.mappo import MAPPO
 
     folder = tmp_path_factory.mktemp("model")
-    venv = make_vec_env(2, seed=0, obs_type="dict", agent_id=True, max_steps=20)
+    venv = build_vec_env(2, seed=0, obs_type="dict", agent_id=True, max_steps=20)
     model = MAPPO("MAPPOPolicy", venv, n_steps=20, batch_size=120, n_epochs=1, seed=0).learn(240)
     model.save(folder / "tiny.zip")
     return folder / "tiny.zip"

@@ -13,7 +13,7 @@ import optuna
 import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.hpo import CONVERTERS, SAMPLERS
 
 SEARCH = ["-n", "900", "--n-evaluations", "2", "--eval-episodes", "1", "--sampler", "random", "--pruner", "median"]
@@ -48,7 +48,7 @@ def test_every_search_space_builds_its_algorithm(algo):
     for _ in range(3):
         trial = study.ask()
         hp = SAMPLERS[algo](trial, 9, 2, {})
-        venv = make_vec_env(2, seed=0, max_steps=10, agent_id=True, **ALGO_ENV_KWARGS[algo])
+        venv = build_vec_env(2, seed=0, max_steps=10, agent_id=True, **ALGO_ENV_KWARGS[algo])
         policy = "MAPPOPolicy" if "mappo" in algo else ALGOS[algo].policy_aliases and next(iter(ALGOS[algo].policy_aliases))
         model = ALGOS[algo](policy, venv, seed=0, **hp)
         assert model.learning_rate == hp["learning_rate"]

@@ -6,11 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch as th
+from stable_baselines3.common.utils import update_learning_rate
 
 from sb3_mets import make_vec_env
+from sb3_mets.envs.ego import EgoLayout
 from sb3_mets.heuristics.greedy_entropy import GreedyEntropy
 from sb3_mets.mappo import EgoMAPPO
-from sb3_mets.mappo.imitation import dagger, planner_actions
+from sb3_mets.mappo.imitation import dagger, planned_moves, planner_actions
 
 RANGES = {"n_uavs": [2, 4], "map_side": [15, 25]}
 
@@ -72,11 +74,43 @@ def test_dagger_fits_the_actor_to_the_planner(imitated):
     assert after > 0.5
 
 
+def _planned_probability(smoothing: float) -> tuple[float, float]:
+    """The imitating actor's mean probability of the planner's move, and its largest of a masked move, after
+    DAgger with ``smoothing`` on an ego VecEnv with the team plan."""
+    venv = make_vec_env(4, seed=3, obs_type="ego_dict", ego_plan=True, scenario_ranges=RANGES)
+    model = EgoMAPPO("MAPPOPolicy", venv, seed=3, n_steps=10)
+    update_learning_rate(model.policy.actor_optimizer, 1e-3)
+    dagger(model, venv, timesteps=8000, rounds=1, epochs=10, batch_size=256, seed=3, smoothing=smoothing)
+    obs = venv.reset()
+    planned, masked = [], []
+    for _ in range(20):
+        masks = venv.unwrapped.action_masks()
+        moves = planner_actions(venv)
+        with th.no_grad():
+            p = th.softmax(model.policy.action_logits(th.as_tensor(obs["obs"]), th.as_tensor(masks)), dim=1).numpy()
+        planned.append(p[np.arange(len(p)), moves])
+        masked.append(p[~masks])
+        obs, *_ = venv.step(moves)
+    return float(np.concatenate(planned).mean()), float(np.concatenate(masked).max(initial=0.0))
+
+
+def test_smoothing_keeps_the_actor_from_certainty_and_off_masked_moves():
+    """With the team plan in the observation the planner's move is easy to copy: unsmoothed, the copy grows
+    certain; smoothed, it keeps about the smoothing's share for the other allowed moves and none for the masked."""
+    sharp, _ = _planned_probability(0.0)
+    smooth, masked = _planned_probability(0.3)
+    assert sharp > 0.85, sharp
+    assert smooth < sharp - 0.1 and smooth < 0.8, (sharp, smooth)
+    assert masked < 1e-6
+
+
 def test_dagger_refuses_a_budget_below_a_step_a_round():
     venv = make_vec_env(2, seed=2, obs_type="ego_dict")
     model = EgoMAPPO("MAPPOPolicy", venv, seed=2, n_steps=10)
     with pytest.raises(ValueError, match=r"timesteps=5, rounds=2.*timesteps >= rounds x 6 slots"):
         dagger(model, venv, timesteps=5, rounds=2)
+    with pytest.raises(ValueError, match=r"smoothing=1.0 are invalid.*0 <= smoothing < 1"):
+        dagger(model, venv, timesteps=600, rounds=1, smoothing=1.0)
 
 
 def test_the_warm_start_runs_once_and_is_saved_with_the_model(tmp_path):
@@ -113,3 +147,36 @@ def test_bad_warm_start_values_are_refused():
     venv = make_vec_env(2, seed=5, obs_type="ego_dict")
     with pytest.raises(ValueError, match=r"imitation_timesteps=-1 .* must be >= 0"):
         EgoMAPPO("MAPPOPolicy", venv, n_steps=10, imitation_timesteps=-1)
+
+
+def test_the_planned_moves_read_from_the_observation_are_the_planners():
+    venv = make_vec_env(3, seed=5, obs_type="ego_dict", ego_plan=True, scenario_ranges=RANGES)
+    layout = EgoLayout.of(venv.mets_config)
+    obs = venv.reset()
+    for _ in range(8):
+        moves = planner_actions(venv)
+        np.testing.assert_array_equal(planned_moves(th.as_tensor(obs["obs"]), layout).numpy(), moves)
+        obs, *_ = venv.step(moves)
+
+
+def _ppo_agreement(imitation_coef: float) -> float:
+    venv = make_vec_env(4, seed=6, obs_type="ego_dict", ego_plan=True, scenario_ranges=RANGES)
+    model = EgoMAPPO(
+        "MAPPOPolicy", venv, seed=6, n_steps=20, batch_size=40, n_epochs=5, learning_rate=1e-3, imitation_coef=imitation_coef
+    )
+    model.learn(10 * 20 * venv.num_envs)
+    return _agreement(model, venv)
+
+
+def test_the_imitation_term_keeps_ppo_near_the_plan():
+    """Without a warm start, PPO with a strong imitation term learns the plan's moves; PPO alone does not."""
+    alone, kept = _ppo_agreement(0.0), _ppo_agreement(5.0)
+    assert kept > alone + 0.3 and kept > 0.6, (alone, kept)
+
+
+def test_the_imitation_term_needs_the_plan_in_the_observation():
+    venv = make_vec_env(2, seed=2, obs_type="ego_dict")
+    with pytest.raises(ValueError, match="imitation_coef=0.5 reads the team plan.*allowed: ego_plan=True"):
+        EgoMAPPO("MAPPOPolicy", venv, imitation_coef=0.5)
+    with pytest.raises(ValueError, match="imitation_coef=-1.0 is invalid; allowed: >= 0"):
+        EgoMAPPO("MAPPOPolicy", venv, imitation_coef=-1)

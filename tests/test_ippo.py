@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 
 #: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
 pytestmark = pytest.mark.xdist_group("test_ippo")
@@ -115,7 +115,7 @@ def test_every_random_draw_is_seeded_on_both_vec_env_kinds():
     for kind in ("native", "supersuit"):
         params = []
         for _ in range(2):
-            venv = make_vec_env(1, vec_env=kind, agent_id=True, max_steps=10)
+            venv = build_vec_env(1, vec_env=kind, agent_id=True, max_steps=10)
             model = PPO("MlpPolicy", venv, n_steps=20, batch_size=30, n_epochs=1, seed=5).learn(60)
             params.append(np.concatenate([p.detach().numpy().ravel() for p in model.policy.parameters()]))
         assert np.array_equal(params[0], params[1]), kind
@@ -146,7 +146,7 @@ def test_maskable_ppo_evaluation_never_takes_a_masked_move():
 
     from sb3_mets.runs.flights import evaluate_team
 
-    venv = make_vec_env(2, seed=3, n_obstacles=60, max_steps=20, agent_id=True)
+    venv = build_vec_env(2, seed=3, n_obstacles=60, max_steps=20, agent_id=True)
     model = MaskablePPO("MlpPolicy", venv, n_steps=20, batch_size=60, n_epochs=1, seed=1)
     spy = MaskSpy(model)
     evaluate_team(spy, venv, 4, 3, deterministic=False, seed=11)
@@ -156,7 +156,7 @@ def test_maskable_ppo_evaluation_never_takes_a_masked_move():
 def _mappo(mask: bool | None, seed: int = 1):
     from sb3_mets.mappo import MAPPO
 
-    venv = make_vec_env(2, seed=3, obs_type="dict", agent_id=True, n_obstacles=60, max_steps=20)
+    venv = build_vec_env(2, seed=3, obs_type="dict", agent_id=True, n_obstacles=60, max_steps=20)
     kwargs = {} if mask is None else {"mask_known_obstacles": mask}
     return MAPPO("MAPPOPolicy", venv, n_steps=20, batch_size=60, n_epochs=2, seed=seed, **kwargs)
 
@@ -218,7 +218,7 @@ def test_mask_known_obstacles_mappo_never_takes_a_masked_move(tmp_path):
     loaded = MAPPO.load(tmp_path / "masked.zip", device="cpu")
     assert loaded.mask_known_obstacles is True
     spy = MaskSpy(loaded)
-    venv = make_vec_env(2, seed=9, obs_type="dict", agent_id=True, n_obstacles=60, max_steps=20)
+    venv = build_vec_env(2, seed=9, obs_type="dict", agent_id=True, n_obstacles=60, max_steps=20)
     evaluate_team(spy, venv, 4, 3, deterministic=False, seed=21)
     assert spy.constrained > 20 and spy.masked_moves == 0
 
@@ -280,7 +280,7 @@ def test_ippo_lstm_trains_as_sb3_contribs_recurrent_ppo():
     kwargs = dict(n_steps=50, batch_size=150, n_epochs=2, seed=5, policy_kwargs=dict(lstm_hidden_size=16))
     trained = []
     for cls in (sb3_contrib.RecurrentPPO, IPPO_VARIANTS["ippo_lstm"]):
-        model = cls("MlpLstmPolicy", make_vec_env(1, agent_id=True, max_steps=20), **kwargs)
+        model = cls("MlpLstmPolicy", build_vec_env(1, agent_id=True, max_steps=20), **kwargs)
         start = flat(model)
         trained.append(flat(model.learn(300)))
         assert not th.equal(start, trained[-1])  # it learnt something

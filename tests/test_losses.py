@@ -13,7 +13,7 @@ from stable_baselines3.common.callbacks import CallbackList
 from sb3_mets.algos import ALGO_ENV_KWARGS, BASELINES
 from sb3_mets.common.buffers import ChunkedDictRolloutBuffer
 from sb3_mets.common.team_state import team_state
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import MAPPO
 from sb3_mets.mappo.mappo import actor_loss, approx_kl, critic_loss
 
@@ -27,7 +27,7 @@ def _huber(error: np.ndarray, delta: float) -> np.ndarray:
 
 
 def _mappo(copies: int = 2, **kwargs) -> MAPPO:
-    venv = make_vec_env(copies, seed=0, obs_type="dict", gcla=False, max_steps=15)
+    venv = build_vec_env(copies, seed=0, obs_type="dict", gcla=False, max_steps=15)
     return MAPPO("MAPPOPolicy", venv, seed=0, **{"n_steps": 20, "batch_size": 40, "n_epochs": 3, **kwargs})
 
 
@@ -198,7 +198,7 @@ SMALL = dict(buffer_size=400, learning_starts=120, batch_size=32, target_update_
 
 
 def _baseline(algo: str, **kwargs):
-    venv = make_vec_env(2, seed=0, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS[algo])
+    venv = build_vec_env(2, seed=0, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS[algo])
     model = BASELINES[algo](env=venv, seed=0, **{**SMALL, **kwargs})
     model.learn(200)
     return model

@@ -8,7 +8,7 @@ import pytest
 import torch as th
 
 from sb3_mets.common.lsfv_conv import LSFVConvActorNet, lsfv_window
-from sb3_mets.envs import make_vec_env, mets_v1
+from sb3_mets.envs import build_vec_env, mets_v1
 from sb3_mets.mappo import ETSMAPPO, ETSMAPPOConv
 from sb3_mets.mappo.policies import MAPPOPolicy
 
@@ -39,7 +39,7 @@ def test_window_planes_are_the_uavs_lsfv_window():
 
 
 def test_conv_actor_is_saved_with_its_window_and_loads_without_env(tmp_path):
-    venv = make_vec_env(2, seed=0, obs_type="dict", gcla=True, agent_id=True, max_steps=15)
+    venv = build_vec_env(2, seed=0, obs_type="dict", gcla=True, agent_id=True, max_steps=15)
     model = ETSMAPPOConv("MAPPOPolicy", venv, n_steps=20, batch_size=120, n_epochs=2, seed=0).learn(240)
     assert isinstance(model.policy.actor_net, LSFVConvActorNet)
     assert model.policy_kwargs["lsfv_window"] == lsfv_window(venv.get_attr("config")[0]) == (400, 9)
@@ -53,7 +53,7 @@ def test_conv_actor_is_saved_with_its_window_and_loads_without_env(tmp_path):
 
 
 def test_conv_actor_refuses_a_window_it_cannot_read():
-    venv = make_vec_env(1, seed=0, obs_type="dict", gcla=True, max_steps=15)
+    venv = build_vec_env(1, seed=0, obs_type="dict", gcla=True, max_steps=15)
     space, action_space = venv.observation_space, venv.action_space
     with pytest.raises(ValueError, match=r"needs lsfv_window=\(start, side\)"):
         MAPPOPolicy(space, action_space, lambda _: 5e-4, lsfv_conv_channels=8)

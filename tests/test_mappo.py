@@ -14,14 +14,14 @@ from sb3_mets.common.conv_lstm import ConvLSTM
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
 from sb3_mets.common.noisy import NoisyLinear
 from sb3_mets.common.value_norm import ValueNorm
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import ETSMAPPO, GCLAMAPPO, MAPPO, MAPPO_VARIANTS, STEEMAPPO
 
 SMALL = dict(n_steps=20, batch_size=120, n_epochs=2)
 
 
 def _venv(gcla=False, copies=2, seed=0, **kw):
-    return make_vec_env(copies, seed=seed, obs_type="dict", gcla=gcla, max_steps=15, **kw)
+    return build_vec_env(copies, seed=seed, obs_type="dict", gcla=gcla, max_steps=15, **kw)
 
 
 # ---------------------------------------------------------------------------- building blocks
@@ -145,7 +145,7 @@ def test_policy_networks_shapes_and_critics():
     per_uav = STEEMAPPO("MAPPOPolicy", _venv(), policy_kwargs={"team_critic": False}, **SMALL)
     assert per_uav._critic_state.shape[0] == 6
     with pytest.raises(ValueError, match="obs_type='dict'"):
-        MAPPO("MAPPOPolicy", make_vec_env(1))
+        MAPPO("MAPPOPolicy", build_vec_env(1))
 
 
 @pytest.mark.parametrize("cls, gcla", [(ETSMAPPO, False), (GCLAMAPPO, False), (MAPPO, True), (STEEMAPPO, True)])
@@ -228,9 +228,9 @@ def test_same_seed_same_training():
 _LOAD_AND_ACT = """
 import sys, numpy as np
 from sb3_mets.mappo import ETSMAPPO
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 model = ETSMAPPO.load(sys.argv[1])
-obs = make_vec_env(2, seed=9, obs_type="dict", gcla=True, max_steps=15).reset()
+obs = build_vec_env(2, seed=9, obs_type="dict", gcla=True, max_steps=15).reset()
 np.save(sys.argv[2], model.predict(obs, deterministic=True)[0])
 """
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mets.envs import METRIC_KEYS, METSVecEnv, make_vec_env
+from sb3_mets.envs import METRIC_KEYS, METSVecEnv, build_vec_env
 
 SCENARIOS = [
     {},
@@ -39,8 +39,8 @@ def _same(a, b) -> bool:
 @pytest.mark.parametrize("kwargs", SCENARIOS)
 def test_equivalent_to_supersuit_step_for_step(kwargs):
     copies = 3
-    native = make_vec_env(copies, seed=11, vec_env="native", **kwargs)
-    superv = make_vec_env(copies, seed=11, vec_env="supersuit", **kwargs)
+    native = build_vec_env(copies, seed=11, vec_env="native", **kwargs)
+    superv = build_vec_env(copies, seed=11, vec_env="supersuit", **kwargs)
     assert native.observation_space == superv.observation_space and native.num_envs == superv.num_envs
     assert _same(native.reset(), superv.reset())
     rng = np.random.default_rng(5)
@@ -111,7 +111,7 @@ def test_native_render():
 
 def test_make_vec_env_rejects_unknown_kind():
     with pytest.raises(ValueError, match="vec_env='gpu' is invalid"):
-        make_vec_env(1, vec_env="gpu")
+        build_vec_env(1, vec_env="gpu")
 
 
 _TORCH_FREE = """

@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, BASELINES
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 
 BIG = dict(buffer_size=20_000, learning_starts=10_000, batch_size=16)  # 10,000 rows: ~340 MB if all were written
 
 
 def _model(algo="qmix", seed=0):
-    venv = make_vec_env(2, seed=seed, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS[algo])
+    venv = build_vec_env(2, seed=seed, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS[algo])
     return BASELINES[algo](env=venv, seed=seed, **BIG)
 
 
@@ -55,7 +55,7 @@ def test_loaded_replay_gives_the_same_samples_and_fills_on_as_before(tmp_path):
     for x, y in zip(a, b):
         assert np.array_equal(x.numpy(), y.numpy())
     # both go on filling alike: the reloaded rows are real arrays with room for the rest of the buffer
-    venv = make_vec_env(2, seed=9, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS["qmix"])
+    venv = build_vec_env(2, seed=9, max_steps=15, agent_id=True, **ALGO_ENV_KWARGS["qmix"])
     obs = venv.reset()
     for _ in range(20):
         actions = np.random.randint(0, 9, size=venv.num_envs)

@@ -183,10 +183,10 @@ def test_atomic_writes_keep_the_umasks_mode(tmp_path):
 def test_a_crash_while_saving_a_model_keeps_the_old_one(tmp_path, monkeypatch):
     import torch as th
 
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs import build_vec_env
     from sb3_mets.iql import IQL
 
-    model = IQL(env=make_vec_env(1, seed=0, max_steps=5), buffer_size=50, learning_starts=10, seed=0)
+    model = IQL(env=build_vec_env(1, seed=0, max_steps=5), buffer_size=50, learning_starts=10, seed=0)
     model.save(tmp_path / "m")
     good = (tmp_path / "m.zip").read_bytes()
     real_save = th.save

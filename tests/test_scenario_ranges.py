@@ -8,7 +8,7 @@ import hashlib
 import numpy as np
 import pytest
 
-from sb3_mets.envs import METSConfig, make_vec_env
+from sb3_mets.envs import METSConfig, build_vec_env
 from sb3_mets.envs.core import METSCore
 from sb3_mets.envs.mixed_vec_env import METSMixedVecEnv
 from sb3_mets.envs.scenarios import RANGE_KEYS, ScenarioRanges, scaled_scenario
@@ -90,12 +90,12 @@ def _trajectory(venv, steps: int, seed: int) -> str:
 
 
 def test_the_mixed_vec_env_repeats_from_its_seed():
-    a, b, c = (make_vec_env(8, seed=s, **EGO) for s in (3, 3, 4))
+    a, b, c = (build_vec_env(8, seed=s, **EGO) for s in (3, 3, 4))
     assert _trajectory(a, 120, 0) == _trajectory(b, 120, 0) != _trajectory(c, 120, 0)
 
 
 def test_the_mixed_vec_env_flies_every_team_size_and_draws_scenarios_in_the_ranges():
-    venv = make_vec_env(14, seed=1, **EGO).venv
+    venv = build_vec_env(14, seed=1, **EGO).venv
     assert isinstance(venv, METSMixedVecEnv)
     assert venv.groups == [(u, 2) for u in range(2, 9)] and venv.num_envs == 2 * sum(range(2, 9))
     assert venv.team_starts.tolist() == np.concatenate([[0], np.cumsum(venv.team_sizes)[:-1]]).tolist()
@@ -136,7 +136,7 @@ def test_a_group_steps_as_a_core_of_its_scenario():
 
 
 def test_the_monitor_writes_a_row_per_team_episode(tmp_path):
-    venv = make_vec_env(7, seed=2, monitor_dir=str(tmp_path), obs_type="ego", scenario_ranges={"map_side": [15, 16]})
+    venv = build_vec_env(7, seed=2, monitor_dir=str(tmp_path), obs_type="ego", scenario_ranges={"map_side": [15, 16]})
     venv.reset()
     for _ in range(80):  # every team's first episode (at most round(50 x 16 / 20 x 2) = 80 steps) ends
         venv.step(np.full(venv.num_envs, 8))
@@ -149,4 +149,4 @@ def test_the_monitor_writes_a_row_per_team_episode(tmp_path):
 
 def test_the_supersuit_path_does_not_draw_scenarios():
     with pytest.raises(ValueError, match="allowed: vec_env='native'"):
-        make_vec_env(2, vec_env="supersuit", **EGO)
+        build_vec_env(2, vec_env="supersuit", **EGO)

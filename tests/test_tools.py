@@ -143,7 +143,7 @@ def test_benchmark_rejects_unknown_algo(run_cli):
 
 
 def test_lawnmower_paths_cover_the_map_and_it_flies_them():
-    from sb3_mets.envs import METSConfig, make_vec_env
+    from sb3_mets.envs import METSConfig, build_vec_env
     from sb3_mets.envs.geometry import GridGeometry
     from sb3_mets.heuristics import Lawnmower
     from sb3_mets.heuristics.lawnmower import lawnmower_paths
@@ -154,7 +154,7 @@ def test_lawnmower_paths_cover_the_map_and_it_flies_them():
         disc = GridGeometry(METSConfig(grid_size=grid, n_uavs=uavs, detect_radius=radius, n_obstacles=0)).scan_disc
         covered = {int(c) for path in paths for x, y in path for c in disc[x * grid[1] + y]}
         assert set(range(grid[0] * grid[1])) <= covered  # every cell falls in some footprint
-    venv = make_vec_env(2, seed=1000, max_steps=120)
+    venv = build_vec_env(2, seed=1000, max_steps=120)
     planner = Lawnmower(venv)
     obs = venv.reset()
     for _ in range(120):

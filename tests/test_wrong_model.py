@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from sb3_mets.envs import make_vec_env
+from sb3_mets.envs import build_vec_env
 
 #: one pytest-xdist worker runs this module (with --dist loadgroup), so its module fixture is built once
 pytestmark = pytest.mark.xdist_group("test_wrong_model")
@@ -21,9 +21,9 @@ def models(tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("models")
     kw = {"seed": 0, "agent_id": True, "max_steps": 20}
-    MAPPO("MAPPOPolicy", make_vec_env(1, obs_type="dict", **kw), n_steps=20, seed=0).save(folder / "mappo.zip")
-    ETSMAPPO("MAPPOPolicy", make_vec_env(1, obs_type="dict", gcla=True, **kw), n_steps=20, seed=0).save(folder / "ets.zip")
-    ppo = PPO("MlpPolicy", make_vec_env(1, **kw), n_steps=20, batch_size=60, seed=0)
+    MAPPO("MAPPOPolicy", build_vec_env(1, obs_type="dict", **kw), n_steps=20, seed=0).save(folder / "mappo.zip")
+    ETSMAPPO("MAPPOPolicy", build_vec_env(1, obs_type="dict", gcla=True, **kw), n_steps=20, seed=0).save(folder / "ets.zip")
+    ppo = PPO("MlpPolicy", build_vec_env(1, **kw), n_steps=20, batch_size=60, seed=0)
     ppo.save(folder / "plain_ppo.zip")
     record_origin(ppo, "ippo").save(folder / "ippo.zip")
     return folder

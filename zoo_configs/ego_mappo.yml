@@ -2,10 +2,11 @@
 # "EGO-MAPPO"). Ours. One training flies every scenario of
 # scenario_ranges (docs/environment.md, "Scenario ranges"): the env copies take the team sizes 2..8 in turn, and the
 # copies of a size draw their map side (15..40, with the paper's densities of targets and obstacles and its steps
-# per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. Before PPO the actor
-# imitates the greedy planner (DAgger, 420,000 agent-steps on top of n_timesteps), then 5 rollouts train the critic
-# alone; PPO goes on in small steps (learning rate 1e-4). Its evaluations during training fly the default scenario
-# (3 UAVs, 20 x 20, 50 steps, 10 targets).
+# per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. The actor also reads the
+# team plan (ego_plan: the greedy planner's scores of its nine moves, docs/environment.md, "The team's plan"). Before
+# PPO it imitates the planner (105,000 agent-steps on top of n_timesteps, the target smoothed by 0.1), then 5
+# rollouts train the critic alone; PPO then keeps the imitation term (imitation_coef 0.1) beside Eq. 17. Its
+# evaluations during training fly the default scenario (3 UAVs, 20 x 20, 50 steps, 10 targets).
 default: &default
   n_timesteps: !!float 3e6
   policy: MAPPOPolicy
@@ -14,10 +15,12 @@ default: &default
   batch_size: 2625         # agent-steps per minibatch (4 per rollout)
   n_epochs: 5
   critic_epochs: 2         # the critic steps in the first 2 passes only
-  imitation_timesteps: 420000   # DAgger from the greedy planner, before PPO
-  imitation_rounds: 4
-  imitation_epochs: 5
+  imitation_timesteps: 105000   # behaviour cloning of the greedy planner (one DAgger round), before PPO
+  imitation_rounds: 1
+  imitation_epochs: 2
   imitation_learning_rate: !!float 1e-3
+  imitation_smoothing: 0.1      # the target's share spread over the other allowed moves
+  imitation_coef: 0.1           # the imitation term beside Eq. 17 during PPO
   critic_warmup_rollouts: 5     # the first 5 rollouts train the critic only
   learning_rate: !!float 1e-4
   critic_learning_rate: !!float 5e-4
@@ -33,6 +36,7 @@ default: &default
   policy_kwargs: "dict(net_arch=[64, 64])"
   env_kwargs:
     gcla: false
+    ego_plan: true          # the team plan's scores of the nine moves in the observation
     scenario_ranges:
       n_uavs: [2, 8]
       map_side: [15, 40]

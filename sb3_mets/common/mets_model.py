@@ -15,7 +15,7 @@ from sb3_mets.common.provenance import (
     scenario_mismatch,
 )
 from sb3_mets.envs.registration import ENV_ID, RETIRED_ENV_IDS, EnvVersionError, env_id_problem
-from sb3_mets.envs.vec_env import make_vec_env
+from sb3_mets.envs.vec_env import build_vec_env
 
 __all__ = ["METSModelMixin", "WrongModelError"]
 
@@ -25,14 +25,19 @@ class METSModelMixin:
     slots; ``sb3_mets_algo``, ``env_id`` and ``env_config``, the algorithm's name, the env version and the
     scenario saved with the model (loading checks them, ``enjoy`` reads the scenario).
 
-    A learner declares two class attributes: :attr:`algo_name`, its name in the registry
-    (``sb3_mets.algos.ALGOS``), and :attr:`env_reads`, the env values it reads (the observation type and the
-    GCLA rule); a subclass inherits both."""
+    A learner declares what the project needs of it as class attributes, read by the registry
+    (``sb3_mets.algos.LEARNERS``) and everything built on it: :attr:`algo_name`, its name; :attr:`env_reads`,
+    the env values it reads (the observation type and the GCLA rule); :attr:`label`, its name in tables and
+    figures; :attr:`search_space`, its Optuna search space (``sb3_mets.hpo.SPACES``). A subclass inherits them."""
 
     #: the name this algorithm is registered under (``sb3_mets.algos.ALGOS``), saved in its models
     algo_name: ClassVar[str]
     #: the env values it reads (docs/environment.md, "Learners"): its VecEnv is built with them
     env_reads: ClassVar[dict[str, Any]]
+    #: its name in tables and figures
+    label: ClassVar[str]
+    #: its Optuna search space, a key of ``sb3_mets.hpo.SPACES``
+    search_space: ClassVar[str]
 
     n_agents: int | None
     env_id: str | None
@@ -47,18 +52,18 @@ class METSModelMixin:
 
     @classmethod
     def make_env(cls, n_copies: int = 1, env_id: str | None = None, **kwargs: Any):
-        """The parameter-shared VecEnv this algorithm learns on: :func:`~sb3_mets.envs.make_vec_env` with the env
+        """The parameter-shared VecEnv this algorithm learns on: :func:`~sb3_mets.envs.build_vec_env` with the env
         values it reads (:attr:`env_reads`).
 
         :param n_copies: env copies (``n_copies * n_uavs`` slots)
         :param env_id: a METS env id (default: ``METS-v1``); a retired one raises :class:`~sb3_mets.envs.EnvVersionError`
-        :param kwargs: :func:`~sb3_mets.envs.make_vec_env`'s other arguments (``seed``, scenario values, ...)
+        :param kwargs: :func:`~sb3_mets.envs.build_vec_env`'s other arguments (``seed``, scenario values, ...)
         """
         env_id = ENV_ID if env_id is None else env_id
         problem = env_id_problem(env_id)
         if problem is not None:
             raise (EnvVersionError if env_id in RETIRED_ENV_IDS else ValueError)(f"{cls.__name__}: env {problem}")
-        return make_vec_env(n_copies, required=cls.env_reads, required_by=cls.__name__, **kwargs)
+        return build_vec_env(n_copies, required=cls.env_reads, required_by=cls.__name__, **kwargs)
 
     def save(self, path, exclude=None, include=None) -> None:
         """SB3's ``save``, atomically for a file path: written to a temporary file, then renamed, so that a crash
@@ -119,5 +124,5 @@ class METSModelMixin:
         if self.n_agents is None or self.n_agents < 1 or n_envs % self.n_agents:
             raise ValueError(
                 f"{type(self).__name__}: {what} needs n_agents (UAVs per env copy) dividing the {n_envs} VecEnv "
-                f"slots, got n_agents={self.n_agents}; use a METS VecEnv (make_vec_env) or pass n_agents=."
+                f"slots, got n_agents={self.n_agents}; use a METS VecEnv (build_vec_env) or pass n_agents=."
             )

@@ -1,6 +1,6 @@
 """The METS-v1 environment: config, batched core, PettingZoo env, rendering and SB3 vector envs.
 
-The SB3 vector envs (``METSVecEnv``, ``make_vec_env``, ...) are imported on first use: SB3 imports torch,
+The SB3 vector envs (``METSVecEnv``, ``build_vec_env``, ...) are imported on first use: SB3 imports torch,
 which the simulation itself (and a deployed actor, :mod:`sb3_mets.deploy`) does not need;
 ``METSBatchEnv`` is the native vector env without SB3's base class, for processes that only simulate.
 """
@@ -19,7 +19,7 @@ _LAZY = {
     "VEC_ENV_KINDS": "sb3_mets.envs.vec_env",
     "METSVecMonitor": "sb3_mets.envs.vec_env",
     "SuperSuitVecEnv": "sb3_mets.envs.vec_env",
-    "make_vec_env": "sb3_mets.envs.vec_env",
+    "build_vec_env": "sb3_mets.envs.vec_env",
 }
 
 
@@ -41,7 +41,7 @@ __all__ = [
     "ENV_IDS",
     "EnvVersionError",
     "make",
-    "make_vec_env",
+    "build_vec_env",
     "parallel_env",
     "raw_env",
     "register_envs",

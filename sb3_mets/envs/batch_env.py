@@ -5,7 +5,7 @@ simulates (an evaluation with the torch-free :mod:`sb3_mets.deploy` actor, a rol
 neither SB3 nor torch; :class:`~sb3_mets.envs.native_vec_env.METSVecEnv` is the same env as an SB3
 ``VecEnv``, what SB3's learners and wrappers take.
 
-The SuperSuit path (:func:`~sb3_mets.envs.vec_env.make_vec_env` with ``vec_env="supersuit"``) runs one
+The SuperSuit path (:func:`~sb3_mets.envs.vec_env.build_vec_env` with ``vec_env="supersuit"``) runs one
 PettingZoo env per copy and a Python loop per agent; this steps all copies of one
 :class:`~sb3_mets.envs.core.METSCore` at once. The two are equivalent: slots in the same order (the UAVs
 of a copy consecutive), copy i seeded ``seed + i``, the same draws, hence the same observations, rewards,

@@ -67,6 +67,7 @@ class METSConfig:
     agent_id: bool = False
     ego_canvas: int = 11
     ego_scales: tuple[int, ...] = (1, 3, 9)
+    ego_plan: bool = False
     scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
@@ -191,7 +192,7 @@ class METSConfig:
         for key in ("r_first", "r_again", "r_collision"):
             if not _is_real(getattr(self, key)):
                 self._fail(key, "a number")
-        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise"):
+        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise", "ego_plan"):
             if not isinstance(getattr(self, key), bool):
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:

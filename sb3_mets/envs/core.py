@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.draws import StepDraws
 from sb3_mets.envs.ego import EgoLayout, ego_observations, map_table, team_map
@@ -27,6 +28,7 @@ from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
 from sb3_mets.envs.tally import EpisodeTally
 from sb3_mets.envs.targets import ESCAPING, STATIONARY, EscapeTargets
+from sb3_mets.envs.team_plan import TeamPlan, plan_in_turns
 from sb3_mets.envs.tepm import TEPM
 
 __all__ = [
@@ -367,6 +369,16 @@ class METSCore:
         for j in range(U):  # UAV j's cell, in every other UAV's image
             out[rows, np.flatnonzero(np.arange(U) != j)[None, :], others, self.uav_cell[:, j : j + 1]] = 1.0
         return out.reshape(B, U, layout.n_planes, self.nx, self.ny)
+
+    def team_plan(self) -> TeamPlan:
+        """The greedy planner's plan of every team now (:func:`~sb3_mets.envs.team_plan.plan_in_turns`): the UAVs
+        in index order, a move unsafe where it ends within ``d_safe`` of a known obstacle, H(b) of the belief as
+        the observations carry it (so that the planned moves are the planner's on the flat observation)."""
+        B, C = self.n_copies, self.n_cells
+        h = np.zeros((B, C + 1))
+        h[:, :C] = entropy(self.tepm.belief32[:, :C].astype(np.float64))
+        unsafe = self.obstacles.known_unsafe.reshape(-1)[self.geometry.move[self.uav_cell] + self._row_start[:, :, None]]
+        return plan_in_turns(h, self.uav_xy, unsafe, self.geometry.scan_disc, self.geometry.cell_xy, (self.nx, self.ny))
 
     def action_masks(self) -> np.ndarray:
         """Per UAV, the moves allowed by the known obstacles, (n_copies, n_uavs, 9) bool: a move is masked when

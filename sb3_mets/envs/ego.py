@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["EgoLayout", "ego_observations", "map_table", "team_map", "PLANES", "SCALARS", "TEAM_PLANES"]
+__all__ = ["EgoLayout", "ego_observations", "map_table", "team_map", "PLANES", "SCALARS", "TEAM_PLANES", "PLAN_PARTS"]
 
 #: per scale, the mean over each block of: b, H(b) (bits), known obstacles, cells scanned this episode, cells on
 #: the map, and whether a teammate is in the block (0 or 1; the UAV itself not counted)
@@ -29,6 +29,11 @@ PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "teammate
 SCALARS = ("time_left", "steps_left", "coverage", "team_size", "map_side", "rank")
 
 
+#: with ``ego_plan``, per move of Fig. 3 (9 each): the team plan's gain (bits over the footprint's cells, in
+#: [0, 1]), its distance to the nearest cell worth scanning (cells / 40, at most 1), and the planned move (one-hot)
+#: (docs/environment.md, "The team's plan")
+PLAN_PARTS = ("plan_gain", "plan_distance", "plan_move")
+
 #: the team map's planes: as PLANES, with the share of the team in each block in place of the teammates
 TEAM_PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "uavs")
 
@@ -36,14 +41,15 @@ TEAM_PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "uav
 @dataclass(frozen=True)
 class EgoLayout:
     """The parts of the ego observation: ``planes`` (scales × PLANES × canvas × canvas, scale-major), then
-    ``scalars`` (SCALARS)."""
+    ``scalars`` (SCALARS), then with ``plan`` the team plan's ``plan`` (PLAN_PARTS × 9 moves, part-major)."""
 
     canvas: int
     scales: tuple[int, ...]
+    plan: bool = False
 
     @classmethod
     def of(cls, config) -> EgoLayout:
-        return cls(int(config.ego_canvas), tuple(int(s) for s in config.ego_scales))
+        return cls(int(config.ego_canvas), tuple(int(s) for s in config.ego_scales), bool(config.ego_plan))
 
     @property
     def plane_shape(self) -> tuple[int, int, int]:
@@ -53,7 +59,7 @@ class EgoLayout:
     @property
     def size(self) -> int:
         c, h, w = self.plane_shape
-        return c * h * w + len(SCALARS)
+        return c * h * w + len(SCALARS) + self.plan * 9 * len(PLAN_PARTS)
 
     @property
     def team_size(self) -> int:
@@ -62,7 +68,10 @@ class EgoLayout:
 
     def slices(self) -> dict[str, slice]:
         n = int(np.prod(self.plane_shape))
-        return {"planes": slice(0, n), "scalars": slice(n, n + len(SCALARS))}
+        parts = {"planes": slice(0, n), "scalars": slice(n, n + len(SCALARS))}
+        if self.plan:
+            parts["plan"] = slice(n + len(SCALARS), self.size)
+        return parts
 
     def as_dict(self) -> dict[str, list[int]]:
         """Each part's [start, stop) (what export writes into ``actor.json``)."""
@@ -143,6 +152,14 @@ def team_map(core, layout: EgoLayout, table: np.ndarray | None = None) -> np.nda
     return np.concatenate([planes.reshape(B, -1), _scalars(core)], axis=1)
 
 
+def plan_features(plan, disc_cells: int) -> np.ndarray:
+    """The plan part of the ego observation, (n_copies, n_uavs, 27) float32, from a core's
+    :class:`~sb3_mets.envs.team_plan.TeamPlan` (``disc_cells``: the cells of a sensor footprint, the most bits a
+    move can gain)."""
+    move = np.eye(9, dtype=np.float32)[plan.moves]
+    return np.concatenate([plan.gain / disc_cells, np.minimum(plan.distance / 40.0, 1.0), move], axis=2).astype(np.float32)
+
+
 def ego_observations(core, layout: EgoLayout, table: np.ndarray | None = None) -> np.ndarray:
     """The ego observation of every UAV of ``core`` (a :class:`~sb3_mets.envs.core.METSCore`), (n_copies, n_uavs,
     ``layout.size``) float32, in the parts of :class:`EgoLayout`."""
@@ -167,4 +184,7 @@ def ego_observations(core, layout: EgoLayout, table: np.ndarray | None = None) -
     scalars = _scalars(core)
     rank = np.broadcast_to((np.arange(U) / max(U - 1, 1)).astype(np.float32)[None, :, None], (B, U, 1))
     team = np.broadcast_to(scalars[:, None, :], (B, U, len(SCALARS) - 1))
-    return np.concatenate([out.reshape(B, U, -1), team, rank], axis=2)
+    parts = [out.reshape(B, U, -1), team, rank]
+    if layout.plan:
+        parts.append(plan_features(core.team_plan(), core.geometry.scan_disc.shape[1]))
+    return np.concatenate(parts, axis=2)

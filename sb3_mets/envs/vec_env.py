@@ -1,6 +1,6 @@
 """The SB3 bridge: METS-v1 as a parameter-shared SB3 VecEnv, one slot per UAV.
 
-:func:`make_vec_env` builds it natively (:class:`~sb3_mets.envs.native_vec_env.METSVecEnv`, the default,
+:func:`build_vec_env` builds it natively (:class:`~sb3_mets.envs.native_vec_env.METSVecEnv`, the default,
 all copies in one batched core) or with SuperSuit (``vec_env="supersuit"``: one PettingZoo env per copy);
 both give the same slots, seeds, observations, rewards, dones and infos.
 
@@ -27,7 +27,7 @@ from sb3_mets.envs.config import METSConfig, with_required
 from sb3_mets.envs.core import METRIC_KEYS, check_actions
 from sb3_mets.envs.mets_v1 import METSParallelEnv
 
-__all__ = ["make_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS", "team_starts", "vec_env_slots"]
+__all__ = ["build_vec_env", "SuperSuitVecEnv", "METSVecMonitor", "VEC_ENV_KINDS", "team_starts", "vec_env_slots"]
 
 #: the ways to build the VecEnv
 VEC_ENV_KINDS = ("native", "supersuit")
@@ -161,7 +161,7 @@ def vec_env_slots(config: METSConfig, n_copies: int) -> int:
     return sum(ScenarioRanges.of(config.scenario_ranges).team_sizes(n_copies))
 
 
-def make_vec_env(
+def build_vec_env(
     n_copies: int = 1,
     seed: int | None = None,
     monitor: bool = True,

@@ -6,6 +6,7 @@ import math
 import os
 from typing import Any
 
+from sb3_mets.algos import LABELS
 from sb3_mets.common.io import write_csv, write_text
 from sb3_mets.runs.stats import mean_ci
 
@@ -29,27 +30,6 @@ TABLE4_METRICS = {
     "first_searches": "Number of Target Initial Searches",
     "searches_again": "Number of Target Re-Searches",
     "escapes": "Number of Target Escapes",
-}
-#: row names as the paper writes them
-LABELS = {
-    "iql": "IQL",
-    "qmix": "QMIX",
-    "maddpg": "MADDPG",
-    "matd3": "MATD3",
-    "mappo": "MAPPO",
-    "stee_mappo": "STEE-MAPPO",
-    "gcla_mappo": "GCLA-MAPPO",
-    "ets_mappo": "ETS-MAPPO",
-    "ets_mappo_conv": "ETS-MAPPO (conv actor)",
-    "stee_mappo_masked": "STEE-MAPPO (masked)",
-    "ets_mappo_masked": "ETS-MAPPO (masked)",
-    "ego_mappo": "EGO-MAPPO",
-    "ippo": "IPPO",
-    "ippo_lstm": "IPPO-LSTM",
-    "ippo_masked": "IPPO (masked)",
-    "random": "random (planner)",
-    "lawnmower": "lawnmower (planner)",
-    "greedy_entropy": "greedy_entropy (planner)",
 }
 
 

@@ -32,6 +32,9 @@ class HeuristicPolicy:
     :param env: the METS VecEnv (or PettingZoo env, or config) the planner acts in
     """
 
+    #: its name in tables and figures
+    label: str = "planner"
+
     def __init__(self, env: Any) -> None:
         self.config = config_of(env)
         self.layout = ObservationLayout.of(self.config)

@@ -3,7 +3,8 @@ uncertainty, keeping ``d_safe`` from known obstacles and heading for unexplored 
 is left to learn.
 
 UAVs of one env copy plan in agent order: the cells a UAV will scan are counted as explored for the UAVs
-after it, so the team spreads out instead of flying as one.
+after it, so the team spreads out instead of flying as one. The scoring is the team plan's
+(:func:`~sb3_mets.envs.team_plan.plan_in_turns`), which the ego observation's plan part reads too.
 """
 
 from __future__ import annotations
@@ -13,18 +14,17 @@ from typing import Any
 import numpy as np
 
 from sb3_mets.envs.belief import entropy
-from sb3_mets.envs.geometry import ACTION_DELTAS, GridGeometry
+from sb3_mets.envs.geometry import GridGeometry
+from sb3_mets.envs.team_plan import next_cells, plan_in_turns
 from sb3_mets.heuristics.base import HeuristicPolicy
 
 __all__ = ["GreedyEntropy"]
 
-_UNSAFE_PENALTY = 1e3
-_DISTANCE_WEIGHT = 1e-2  # bits per cell of distance: only breaks ties between equal gains
-_UNEXPLORED = 0.5  # bits: a cell with more entropy than this still has something to tell
-
 
 class GreedyEntropy(HeuristicPolicy):
     """Greedy entropy reduction with obstacle keep-out, made from the VecEnv: ``GreedyEntropy(venv)``."""
+
+    label = "greedy_entropy (planner)"
 
     def __init__(self, env: Any) -> None:
         super().__init__(env)
@@ -39,32 +39,14 @@ class GreedyEntropy(HeuristicPolicy):
         cfg, U = self.config, self.n_uavs
         if len(flat) % U:
             raise ValueError(f"{len(flat)} observations are not whole teams of {U} UAVs (one slot per UAV, by copy).")
-        nx, ny = cfg.grid_size
-        C = nx * ny
         teams = flat.reshape(-1, U, flat.shape[1])
         n = len(teams)
         own = self._cells(flat, "own_cell").reshape(n, U, 2)
         h = np.append(entropy(teams[:, 0, self.layout["belief"]]), np.zeros((n, 1)), axis=1)  # (n, C + 1), sink 0
         lsfv = teams[:, :, self.layout["lsfv"]].reshape(n, U, self._win, self._win)
-        actions = np.zeros((n, U), dtype=np.int64)
-        for u in range(U):
-            nxt = np.clip(own[:, u, None, :] + ACTION_DELTAS[None], 0, [nx - 1, ny - 1])  # (n, 9, 2)
-            ncell = nxt[..., 0] * ny + nxt[..., 1]
-            gain = np.take_along_axis(h, self._disc[ncell].reshape(n, -1), axis=1).reshape(n, 9, -1).sum(-1)
-            unsafe = self._unsafe(lsfv[:, u], own[:, u], nxt)
-            # distance from each candidate cell to the nearest cell still worth scanning
-            todo = h[:, :C] > _UNEXPLORED
-            d = np.abs(nxt[:, :, None, :] - self._xy[None, None]).max(-1).astype(np.float64)  # Chebyshev
-            d = np.where(todo[:, None, :], d, np.inf).min(-1)
-            d = np.where(np.isfinite(d), d, 0.0)
-            score = gain - _DISTANCE_WEIGHT * d - _UNSAFE_PENALTY * unsafe
-            best = score.argmax(axis=1)
-            actions[:, u] = best
-            # the cells this UAV will scan are spoken for
-            claimed = self._disc[ncell[np.arange(n), best]]
-            np.put_along_axis(h, claimed, 0.0, axis=1)
-            h[:, C] = 0.0
-        return actions.reshape(-1)
+        nxt = next_cells(own, cfg.grid_size)
+        unsafe = np.stack([self._unsafe(lsfv[:, u], own[:, u], nxt[:, u]) for u in range(U)], axis=1)
+        return plan_in_turns(h, own, unsafe, self._disc, self._xy, cfg.grid_size).moves.reshape(-1)
 
     def _unsafe(self, lsfv: np.ndarray, own: np.ndarray, nxt: np.ndarray) -> np.ndarray:
         """(n, 9) whether each candidate cell lies within d_safe of a known obstacle seen in the LSFV."""

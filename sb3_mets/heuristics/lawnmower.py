@@ -45,6 +45,8 @@ def lawnmower_paths(grid_size: tuple[int, int], n_uavs: int, detect_radius: floa
 class Lawnmower(HeuristicPolicy):
     """Boustrophedon strip sweeps, made from the VecEnv: ``Lawnmower(venv)``."""
 
+    label = "lawnmower (planner)"
+
     def __init__(self, env: Any) -> None:
         super().__init__(env)
         cfg = self.config

@@ -18,6 +18,8 @@ class RandomPolicy(HeuristicPolicy):
     :param seed: seed of its generator (None: fresh entropy)
     """
 
+    label = "random (planner)"
+
     def __init__(self, env: Any, seed: int | None = None) -> None:
         super().__init__(env)
         self.rng = np.random.default_rng(seed)

@@ -12,10 +12,11 @@ The configuration (``zoo_configs/ippo*.yml``) and the env make them ours:
 - ``ippo_masked``: :class:`sb3_contrib.MaskablePPO` with ``"MlpPolicy"``, reading the VecEnv's action masks
   (``env_method("action_masks")``: the moves that end within ``d_safe`` of a known obstacle are never taken).
 
-These classes are SB3's, so they declare no ``algo_name`` or ``env_reads`` of their own: :data:`ENV_READS` says
-what they read, and what a saved model needs beyond SB3's own data (the algorithm's name, the env id and the
-scenario) is set on the model by :func:`sb3_mets.common.provenance.record_origin`, which the training CLI
-calls; SB3's ``save`` writes a model's attributes into its ``.zip``.
+These classes are SB3's, so they declare no ``algo_name`` or ``env_reads`` of their own: :data:`LEARNERS`
+says what the registry needs of them (what they read, :data:`ENV_READS`; their labels; their search space),
+and what a saved model needs beyond SB3's own data (the algorithm's name, the env id and the scenario) is set
+on the model by :func:`sb3_mets.common.provenance.record_origin`, which the training CLI calls; SB3's ``save``
+writes a model's attributes into its ``.zip``.
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ from sb3_contrib import MaskablePPO
 from sb3_contrib.ppo_recurrent.policies import MlpLstmPolicy as ContribMlpLstmPolicy
 from stable_baselines3 import PPO
 
+from sb3_mets.common.learner_spec import LearnerSpec
 from sb3_mets.common.speedups import lstm_over_sequences
 
-__all__ = ["ENV_READS", "IPPO_VARIANTS", "MlpLstmPolicy", "RecurrentPPO"]
+__all__ = ["ENV_READS", "IPPO_VARIANTS", "LEARNERS", "MlpLstmPolicy", "RecurrentPPO"]
 
 
 class MlpLstmPolicy(ContribMlpLstmPolicy):
@@ -50,3 +52,10 @@ ENV_READS = {"obs_type": "flat", "gcla": False}
 
 #: the independent learners by name
 IPPO_VARIANTS = {"ippo": PPO, "ippo_lstm": RecurrentPPO, "ippo_masked": MaskablePPO}
+
+#: what the registry needs of them, declared here as our learners declare it on their classes
+LEARNERS = (
+    LearnerSpec("ippo", PPO, ENV_READS, "IPPO", "ppo"),
+    LearnerSpec("ippo_lstm", RecurrentPPO, ENV_READS, "IPPO-LSTM", "ppo"),
+    LearnerSpec("ippo_masked", MaskablePPO, ENV_READS, "IPPO (masked)", "ppo"),
+)

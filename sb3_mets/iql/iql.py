@@ -27,6 +27,8 @@ class IQL(JointOffPolicyAlgorithm):
 
     policy_aliases: ClassVar[dict[str, type]] = {"AgentQPolicy": AgentQPolicy, "MlpPolicy": AgentQPolicy}
     algo_name = "iql"
+    label = "IQL"
+    search_space = "q"
     #: each UAV's own (flat) observation: independent learners read no global state
     env_reads: ClassVar[dict[str, Any]] = {"obs_type": "flat", "gcla": False}
 

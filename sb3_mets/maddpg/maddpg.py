@@ -46,6 +46,8 @@ class MADDPG(JointOffPolicyAlgorithm):
 
     policy_aliases: ClassVar[dict[str, type]] = {"MADDPGPolicy": MADDPGPolicy, "MultiInputPolicy": MADDPGPolicy}
     algo_name = "maddpg"
+    label = "MADDPG"
+    search_space = "maddpg"
     #: critics per policy (MATD3: 2)
     n_critics: ClassVar[int] = 1
 
@@ -127,6 +129,7 @@ class MATD3(MADDPG):
     """MATD3 (``matd3``): MADDPG with twin critics, target policy smoothing and delayed actor updates."""
 
     algo_name = "matd3"
+    label = "MATD3"
     n_critics: ClassVar[int] = 2
 
     def __init__(self, policy="MADDPGPolicy", env=None, *args, policy_delay: int = 2, target_noise: float = 0.2, **kwargs):

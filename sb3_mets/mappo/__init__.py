@@ -15,16 +15,10 @@ from sb3_mets.mappo.mappo import (
 )
 from sb3_mets.mappo.policies import MAPPOPolicy, MultiInputPolicy
 
-#: the four rows of Table 5 by name, and ours (docs/environment.md, "Learners")
+#: the four rows of Table 5 by name, and ours (docs/environment.md, "Learners"), each under its ``algo_name``
 MAPPO_VARIANTS = {
-    "mappo": MAPPO,
-    "stee_mappo": STEEMAPPO,
-    "gcla_mappo": GCLAMAPPO,
-    "ets_mappo": ETSMAPPO,
-    "ets_mappo_conv": ETSMAPPOConv,
-    "stee_mappo_masked": STEEMAPPOMasked,
-    "ets_mappo_masked": ETSMAPPOMasked,
-    "ego_mappo": EgoMAPPO,
+    cls.algo_name: cls
+    for cls in (MAPPO, STEEMAPPO, GCLAMAPPO, ETSMAPPO, ETSMAPPOConv, STEEMAPPOMasked, ETSMAPPOMasked, EgoMAPPO)
 }
 
 __all__ = [

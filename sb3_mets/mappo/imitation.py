@@ -24,7 +24,7 @@ from torch.nn import functional as F
 from sb3_mets.common.policies import obs_part
 from sb3_mets.heuristics.greedy_entropy import GreedyEntropy
 
-__all__ = ["planner_actions", "dagger"]
+__all__ = ["planner_actions", "dagger", "planned_moves", "smoothed_cross_entropy"]
 
 
 def planner_actions(venv: Any) -> np.ndarray:
@@ -42,8 +42,18 @@ def planner_actions(venv: Any) -> np.ndarray:
     return np.concatenate(moves)
 
 
-def _fit(model, obs: np.ndarray, moves: np.ndarray, masks: np.ndarray | None, epochs: int, batch_size: int, rng) -> dict:
-    """``epochs`` passes of cross-entropy steps of the actor on (obs, planner move) in minibatches."""
+def planned_moves(obs: th.Tensor, layout) -> th.Tensor:
+    """The team plan's move of each row of ego observations ``obs`` (N, ``layout.size``), from its plan part's
+    one-hot (``ego_plan``; docs/environment.md, "The team's plan")."""
+    stop = layout.slices()["plan"].stop
+    return obs[:, stop - 9 : stop].argmax(dim=1)
+
+
+def _fit(
+    model, obs: np.ndarray, moves: np.ndarray, masks: np.ndarray | None, epochs: int, batch_size: int, smoothing: float, rng
+) -> dict:
+    """``epochs`` passes of cross-entropy steps of the actor on (obs, planner move) in minibatches, the target
+    the planner's move with 1 − ``smoothing`` and the allowed moves (all nine unmasked) sharing ``smoothing``."""
     policy = model.policy
     policy.set_training_mode(True)
     n = len(moves)
@@ -56,13 +66,25 @@ def _fit(model, obs: np.ndarray, moves: np.ndarray, masks: np.ndarray | None, ep
             m = None if masks is None else th.as_tensor(masks[rows], device=model.device)
             y = th.as_tensor(moves[rows], device=model.device)
             logits = policy.action_logits(x, m)
-            loss = F.cross_entropy(logits, y)
+            loss = smoothed_cross_entropy(logits, y, m, smoothing)
             model._optimizer_step(policy.actor_optimizer, loss, policy.actor_parameters)
             losses.append(loss.item())
             hits.append((logits.argmax(1) == y).float().mean().item())
     policy.set_training_mode(False)
     last = slice(-max(1, len(losses) // epochs), None)  # the last pass's minibatches
     return {"cross_entropy": float(np.mean(losses[last])), "agreement": float(np.mean(hits[last]))}
+
+
+def smoothed_cross_entropy(logits: th.Tensor, moves: th.Tensor, masks: th.Tensor | None, smoothing: float) -> th.Tensor:
+    """Cross-entropy to the planner's ``moves`` smoothed over the allowed moves only. Why not torch's
+    ``label_smoothing``: it spreads the share over all nine moves, and a masked move's logit (-1e8) would make the
+    loss huge; a policy kept from certainty goes on sampling other moves for PPO to weigh."""
+    if not smoothing:
+        return F.cross_entropy(logits, moves)
+    allowed = th.ones_like(logits) if masks is None else masks.float()
+    target = smoothing * allowed / allowed.sum(dim=1, keepdim=True)
+    target = target + (1.0 - smoothing) * F.one_hot(moves, logits.shape[1]).float()
+    return -(target * F.log_softmax(logits, dim=1)).sum(dim=1).mean()
 
 
 def dagger(
@@ -73,17 +95,20 @@ def dagger(
     epochs: int = 3,
     batch_size: int = 512,
     seed: int | None = None,
+    smoothing: float = 0.0,
 ) -> list[dict[str, float]]:
     """Fit ``model``'s actor to the greedy planner by DAgger on ``venv`` (the model's VecEnv), ``timesteps``
     agent-steps in all over ``rounds`` rounds; returns each round's rows, cross-entropy and agreement (the share
-    of the last pass's minibatch rows where the actor's likeliest move is the planner's).
+    of the last pass's minibatch rows where the actor's likeliest move is the planner's). ``smoothing``: the
+    target's share spread over the allowed moves (:func:`smoothed_cross_entropy`).
 
     The data are kept as float16 (the ego observation's values lie in [0, 1]): 4.4 kB a row.
     """
-    if rounds < 1 or epochs < 1 or batch_size < 1 or timesteps < rounds * venv.num_envs:
+    if rounds < 1 or epochs < 1 or batch_size < 1 or timesteps < rounds * venv.num_envs or not 0 <= smoothing < 1:
         raise ValueError(
-            f"imitation timesteps={timesteps}, rounds={rounds}, epochs={epochs}, batch_size={batch_size} are invalid; "
-            f"allowed: rounds, epochs, batch_size >= 1 and timesteps >= rounds x {venv.num_envs} slots."
+            f"imitation timesteps={timesteps}, rounds={rounds}, epochs={epochs}, batch_size={batch_size}, smoothing="
+            f"{smoothing} are invalid; allowed: rounds, epochs, batch_size >= 1, timesteps >= rounds x {venv.num_envs} "
+            "slots and 0 <= smoothing < 1."
         )
     rng = np.random.default_rng(seed)
     masked = bool(model.mask_known_obstacles)  # then every step's masks are kept, for the fit
@@ -108,7 +133,7 @@ def dagger(
                 actions, _ = model.predict(obs, deterministic=False, action_masks=masks)
             obs, _, _, _ = venv.step(actions)
         data = np.concatenate(obs_rows), np.concatenate(move_rows), np.concatenate(mask_rows) if masked else None
-        log.append({"round": k, "rows": len(data[1]), **_fit(model, *data, epochs, batch_size, rng)})
+        log.append({"round": k, "rows": len(data[1]), **_fit(model, *data, epochs, batch_size, smoothing, rng)})
         if model.verbose >= 1:
             done = log[-1]
             print(

@@ -35,7 +35,8 @@ from sb3_mets.common.buffers import ChunkedDictRolloutBuffer, ChunkSamples
 from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
 from sb3_mets.common.lsfv_conv import lsfv_window
 from sb3_mets.common.mets_model import METSModelMixin
-from sb3_mets.mappo.imitation import dagger
+from sb3_mets.envs.ego import EgoLayout
+from sb3_mets.mappo.imitation import dagger, planned_moves, smoothed_cross_entropy
 from sb3_mets.mappo.policies import MAPPOPolicy
 
 __all__ = [
@@ -134,6 +135,8 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
     #: default critic features extractor of this variant
     default_critic: ClassVar[type] = StateMLPExtractor
     algo_name = "mappo"
+    label = "MAPPO"
+    search_space = "mappo"
     #: the Dict observation (the critic reads the global state) and the env's ``gcla`` this variant stands for
     #: (a subclass without ``gcla`` here takes any)
     env_reads: ClassVar[dict[str, Any]] = {"obs_type": "dict", "gcla": False}
@@ -239,17 +242,33 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         """The GCLA rows of Table 5 name the env's mechanism: refuse a mismatch rather than mislabel a run."""
         gcla, mine = getattr(self._mets_config(), "gcla", None), self.env_reads.get("gcla")
         if mine is not None and gcla is not None and gcla != mine:
-            others = {
-                (False, False): "mappo",
-                (False, True): "stee_mappo",
-                (True, False): "gcla_mappo",
-                (True, True): "ets_mappo",
-            }
-            stee = self.default_critic is STEEExtractor
+            twin = type(self).variant_with(gcla=gcla)
             raise ValueError(
                 f"{type(self).__name__} runs with the env's gcla={mine}, but the env has gcla={gcla}; make the env "
-                f"with gcla={mine}, or use {others[(gcla, stee)]} for this env."
+                f"with gcla={mine}" + (f", or use {twin.algo_name} for this env." if twin else ".")
             )
+
+    @classmethod
+    def variant_with(cls, **env_values: Any) -> type[MAPPO] | None:
+        """The MAPPO variant that differs from this one only in the env values it reads (e.g. ``gcla``): the same
+        critic, actor and masks, found among the declared variants; None if there is none."""
+
+        def family(c: type[MAPPO]):
+            yield c
+            for sub in c.__subclasses__():
+                yield from family(sub)
+
+        wanted = {**cls.env_reads, **env_values}
+        for c in family(MAPPO):
+            same = (c.default_critic, c.masked_row, c.default_lsfv_conv_channels, c.default_policy_kwargs) == (
+                cls.default_critic,
+                cls.masked_row,
+                cls.default_lsfv_conv_channels,
+                cls.default_policy_kwargs,
+            )
+            if same and dict(c.env_reads) == wanted and "algo_name" in vars(c):
+                return c
+        return None
 
     def _setup_model(self) -> None:
         self._setup_lr_schedule()
@@ -473,6 +492,9 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         log_prob, entropy = self.policy.evaluate_actions(batch.obs.flatten(0, 2), batch.actions.long().flatten(), masks)
         old_log_prob, advantages = batch.old_log_prob.flatten(), batch.advantages.flatten()
         loss, policy_loss, entropy_loss = actor_loss(log_prob, old_log_prob, advantages, entropy, clip_range, self.ent_coef)
+        extra = self._actor_regularizer(batch.obs.flatten(0, 2), masks)
+        if extra is not None:
+            loss = loss + extra
         kl = approx_kl(log_prob, old_log_prob)
         stop = self._kl_stops(kl)
         if not stop and self._trains_actor():
@@ -486,6 +508,10 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
             "approx_kl": kl,
             "stop": stop,
         }
+
+    def _actor_regularizer(self, obs: th.Tensor, masks: th.Tensor | None) -> th.Tensor | None:
+        """A term a subclass adds to Eq. 17's loss, from the minibatch's actor inputs and masks (none here)."""
+        return None
 
     def _trains_actor(self) -> bool:
         """Whether this rollout's actor steps change the actor (a subclass may train the critic alone first)."""
@@ -556,6 +582,8 @@ class STEEMAPPO(MAPPO):
 
     default_critic = STEEExtractor
     algo_name = "stee_mappo"
+    label = "STEE-MAPPO"
+    search_space = "stee_mappo"
     env_reads = {"obs_type": "dict", "gcla": False}
 
 
@@ -564,6 +592,7 @@ class GCLAMAPPO(MAPPO):
 
     default_critic = StateMLPExtractor
     algo_name = "gcla_mappo"
+    label = "GCLA-MAPPO"
     env_reads = {"obs_type": "dict", "gcla": True}
 
 
@@ -572,6 +601,8 @@ class ETSMAPPO(MAPPO):
 
     default_critic = STEEExtractor
     algo_name = "ets_mappo"
+    label = "ETS-MAPPO"
+    search_space = "stee_mappo"
     env_reads = {"obs_type": "dict", "gcla": True}
 
 
@@ -580,6 +611,7 @@ class STEEMAPPOMasked(STEEMAPPO):
     obstacle (``mask_known_obstacles``). Ours, beside the paper's rows: the env and its rules are the same."""
 
     algo_name = "stee_mappo_masked"
+    label = "STEE-MAPPO (masked)"
     masked_row = True
 
 
@@ -587,6 +619,7 @@ class ETSMAPPOMasked(ETSMAPPO):
     """``ets_mappo_masked``: ETS-MAPPO with the known-obstacle masks of :class:`STEEMAPPOMasked`."""
 
     algo_name = "ets_mappo_masked"
+    label = "ETS-MAPPO (masked)"
     masked_row = True
 
 
@@ -596,6 +629,7 @@ class ETSMAPPOConv(ETSMAPPO):
     observation is the same, only the actor's network differs."""
 
     algo_name = "ets_mappo_conv"
+    label = "ETS-MAPPO (conv actor)"
     default_lsfv_conv_channels = 8
 
 
@@ -615,11 +649,17 @@ class EgoMAPPO(MAPPO):
     :param imitation_rounds: DAgger's rounds
     :param imitation_epochs: passes over the data after each round
     :param imitation_learning_rate: the actor's learning rate while it imitates (PPO's schedule takes over after)
+    :param imitation_smoothing: the share of the imitation target spread over the allowed moves, so that the
+        warm-started actor still samples other moves than the planner's for PPO to weigh
+    :param imitation_coef: λ of the imitation term kept beside Eq. 17 during PPO: λ times the warm start's loss
+        to the team plan's moves, read from the observation's plan part (``ego_plan``; 0: PPO alone)
     :param critic_warmup_rollouts: the first rollouts of PPO that train the critic only (the actor unchanged)
     :param kwargs: MAPPO's
     """
 
     algo_name = "ego_mappo"
+    label = "EGO-MAPPO"
+    search_space = "mappo"
     env_reads = {"obs_type": "ego_dict", "gcla": False}
     masked_row = True
     default_policy_kwargs = {"team_critic": False}
@@ -632,6 +672,8 @@ class EgoMAPPO(MAPPO):
         imitation_rounds: int = 4,
         imitation_epochs: int = 5,
         imitation_learning_rate: float = 1e-3,
+        imitation_smoothing: float = 0.0,
+        imitation_coef: float = 0.0,
         critic_warmup_rollouts: int = 0,
         **kwargs: Any,
     ) -> None:
@@ -639,6 +681,8 @@ class EgoMAPPO(MAPPO):
         self.imitation_rounds = int(imitation_rounds)
         self.imitation_epochs = int(imitation_epochs)
         self.imitation_learning_rate = float(imitation_learning_rate)
+        self.imitation_smoothing = float(imitation_smoothing)
+        self.imitation_coef = float(imitation_coef)
         self.critic_warmup_rollouts = int(critic_warmup_rollouts)
         #: the warm start's rounds, once done (saved with the model: a resumed run does not imitate again)
         self.imitation_log: list[dict[str, float]] | None = None
@@ -650,16 +694,43 @@ class EgoMAPPO(MAPPO):
                 f"{type(self).__name__}: imitation_timesteps={self.imitation_timesteps} and critic_warmup_rollouts="
                 f"{self.critic_warmup_rollouts} must be >= 0."
             )
+        if not 0.0 <= self.imitation_smoothing < 1.0:
+            raise ValueError(
+                f"{type(self).__name__}: imitation_smoothing={self.imitation_smoothing} is invalid; allowed: 0 <= value < 1."
+            )
+        if self.imitation_coef < 0:
+            raise ValueError(f"{type(self).__name__}: imitation_coef={self.imitation_coef} is invalid; allowed: >= 0.")
+        config = self._mets_config()
+        if self.imitation_coef and config is not None and not config.ego_plan:
+            raise ValueError(
+                f"{type(self).__name__}: imitation_coef={self.imitation_coef} reads the team plan's moves from the "
+                "observation, but the env has ego_plan=False; allowed: ego_plan=True, or imitation_coef=0."
+            )
         super()._check_values()
 
     def learn(self, total_timesteps: int, *args, **kwargs):
         if self.imitation_timesteps and self.imitation_log is None:
             update_learning_rate(self.policy.actor_optimizer, self.imitation_learning_rate)
             self.imitation_log = dagger(
-                self, self.env, self.imitation_timesteps, self.imitation_rounds, self.imitation_epochs, seed=self.seed
+                self,
+                self.env,
+                self.imitation_timesteps,
+                self.imitation_rounds,
+                self.imitation_epochs,
+                seed=self.seed,
+                smoothing=self.imitation_smoothing,
             )
             self._last_obs = None  # PPO starts on a fresh reset (SB3's _setup_learn makes it)
         return super().learn(total_timesteps, *args, **kwargs)
+
+    def _actor_regularizer(self, obs: th.Tensor, masks: th.Tensor | None) -> th.Tensor | None:
+        """λ (``imitation_coef``) times the warm start's loss to the team plan's moves: PPO departs from the plan
+        where the advantages outweigh it."""
+        if not self.imitation_coef or not self._trains_actor():
+            return None
+        logits = self.policy.action_logits(obs, masks)
+        moves = planned_moves(obs, EgoLayout.of(self._mets_config()))
+        return self.imitation_coef * smoothed_cross_entropy(logits, moves, masks, self.imitation_smoothing)
 
     def _trains_actor(self) -> bool:
         """Not in the critic warm-up's rollouts."""

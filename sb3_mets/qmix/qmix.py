@@ -33,6 +33,8 @@ class QMIX(JointOffPolicyAlgorithm):
 
     policy_aliases: ClassVar[dict[str, type]] = {"QMIXPolicy": QMIXPolicy, "MultiInputPolicy": QMIXPolicy}
     algo_name = "qmix"
+    label = "QMIX"
+    search_space = "q"
 
     def __init__(
         self,

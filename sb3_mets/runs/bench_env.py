@@ -106,7 +106,7 @@ def _rss_mb() -> float:
 
 
 def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict[str, Any]]:
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs import build_vec_env
 
     rows = []
     median, rates = bench_pettingzoo(env_kwargs, seconds, repeats)
@@ -115,7 +115,7 @@ def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[d
     for kind, copies_list in (("supersuit", (1, 16, 64)), ("native", (1, 16, 64, 256))):
         for copies in copies_list:
             median, rates = bench_vec_env(
-                lambda c=copies, k=kind: make_vec_env(c, seed=0, vec_env=k, **env_kwargs), seconds, repeats
+                lambda c=copies, k=kind: build_vec_env(c, seed=0, vec_env=k, **env_kwargs), seconds, repeats
             )
             row = {"benchmark": "env", "path": kind, "copies": copies, "agent_steps_per_s": median, "repeats": rates}
             if kind == "native" and copies == 256:
@@ -212,9 +212,9 @@ def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> li
 def soak(env_kwargs: dict, episodes: int, copies: int = 50, samples: int = 10, seed: int = 0) -> dict[str, Any]:
     """Run ``episodes`` random-policy episodes on the native VecEnv (``copies`` at once) and sample the resident
     memory ``samples`` times along the way: a leak shows as growth from the first sample to the last."""
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs import build_vec_env
 
-    venv = make_vec_env(copies, seed=seed, **env_kwargs)
+    venv = build_vec_env(copies, seed=seed, **env_kwargs)
     rng = np.random.default_rng(seed)
     venv.reset()
     done_episodes, rss, t0 = 0, [], time.perf_counter()

@@ -12,7 +12,7 @@ import numpy as np
 
 from sb3_mets.envs import METSConfig, mets_v1
 from sb3_mets.envs.core import METRIC_KEYS
-from sb3_mets.envs.vec_env import make_vec_env
+from sb3_mets.envs.vec_env import build_vec_env
 
 __all__ = ["wants_action_masks", "evaluate_team", "fly", "pettingzoo_flight", "record_flight", "MAX_COPIES"]
 
@@ -44,7 +44,7 @@ def evaluate_team(
     """Run ``model.predict`` on ``venv`` until ``n_episodes`` team episodes have ended.
 
     :param model: anything with SB3's ``predict(obs, state, episode_start, deterministic)``
-    :param venv: a METS VecEnv (``make_vec_env``) whose slots come in teams of ``n_agents``
+    :param venv: a METS VecEnv (``build_vec_env``) whose slots come in teams of ``n_agents``
     :param n_episodes: team episodes to collect (the first to end, copies in index order at each step)
     :param n_agents: UAVs per env copy
     :param deterministic: deterministic actions
@@ -86,7 +86,7 @@ def fly(
     if episodes < 1:
         raise ValueError(f"episodes={episodes} is invalid; allowed: an integer >= 1.")
     n_agents = METSConfig.from_kwargs(**env_kwargs).n_uavs
-    venv = make_vec_env(min(episodes, MAX_COPIES), monitor=False, **env_kwargs)
+    venv = build_vec_env(min(episodes, MAX_COPIES), monitor=False, **env_kwargs)
     results: list[dict[str, float]] = []
     try:
         while len(results) < episodes:

@@ -45,10 +45,10 @@ def bench_latency(n_uavs: int, grid: int, calls: int, tmpdir: str, onnx: bool = 
     ETS-MAPPO model (or, with ``onnx``, of its actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor`)."""
     import torch as th
 
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs import build_vec_env
     from sb3_mets.mappo import ETSMAPPO
 
-    venv = make_vec_env(1, seed=0, obs_type="dict", gcla=True, n_uavs=n_uavs, grid_size=(grid, grid))
+    venv = build_vec_env(1, seed=0, obs_type="dict", gcla=True, n_uavs=n_uavs, grid_size=(grid, grid))
     path = os.path.join(tmpdir, f"ets_{n_uavs}_{grid}.zip")
     ETSMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(path)
     model = ETSMAPPO.load(path, device="cpu")
@@ -83,17 +83,17 @@ def bench_ego_latency(
     """
     import torch as th
 
-    from sb3_mets.envs import make_vec_env
+    from sb3_mets.envs import build_vec_env
     from sb3_mets.mappo import EgoMAPPO
 
     scenario = {"n_uavs": n_uavs, "grid_size": (grid, grid)}
     if model_path is None:
-        venv = make_vec_env(1, seed=0, obs_type="ego_dict", **scenario)
+        venv = build_vec_env(1, seed=0, obs_type="ego_dict", **scenario)
         model_path = os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.zip")
         EgoMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(model_path)
         venv.close()
     model = EgoMAPPO.load(model_path, device="cpu")
-    venv = make_vec_env(1, seed=0, **{**model.env_config, **scenario})
+    venv = build_vec_env(1, seed=0, **{**model.env_config, **scenario})
     obs = venv.reset()
     one = {"obs": obs["obs"][0], "state": obs["state"][0]}
     if onnx:
