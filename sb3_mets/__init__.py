@@ -32,9 +32,9 @@ _LAZY = {
     "Lawnmower": "sb3_mets.heuristics",
     "GreedyEntropy": "sb3_mets.heuristics",
     "make_vec_env": "sb3_mets.runs.vec_env",
-    "METSMetricsCallback": "sb3_mets.runs.callbacks",
-    "evaluate_team": "sb3_mets.runs.flights",
-    "summarize": "sb3_mets.runs.stats",
+    "METSMetricsCallback": "sb3_mets.runs.training.callbacks",
+    "evaluate_team": "sb3_mets.runs.evaluation.flights",
+    "summarize": "sb3_mets.runs.evaluation.stats",
 }
 
 

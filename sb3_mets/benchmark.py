@@ -14,11 +14,13 @@ import json
 import sys
 from typing import Any
 
+from sb3_mets.benchmarks.env import pin, run_env_benchmarks
+from sb3_mets.benchmarks.grid import run_grid_benchmarks
+from sb3_mets.benchmarks.latency import run_latency_benchmarks
+from sb3_mets.benchmarks.measure import machine_info
+from sb3_mets.benchmarks.soak import run_soak_benchmarks
+from sb3_mets.benchmarks.train import run_busy_benchmarks, run_train_benchmarks
 from sb3_mets.cli import ArgumentParser, StoreDict
-from sb3_mets.experiments.grid_bench import run_grid_benchmarks
-from sb3_mets.runs.bench_env import pin, run_env_benchmarks, run_latency_benchmarks, run_soak_benchmarks
-from sb3_mets.runs.bench_train import run_busy_benchmarks, run_train_benchmarks
-from sb3_mets.runs.measure import machine_info
 from sb3_mets.runs.threads import TORCH_THREADS, set_torch_threads
 
 BENCHMARKS = {

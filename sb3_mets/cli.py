@@ -6,9 +6,9 @@ import argparse
 from typing import NoReturn
 
 from sb3_mets.runs.errors import RunError
-from sb3_mets.runs.resume import shorter_path
+from sb3_mets.runs.folders.resume import shorter_path
+from sb3_mets.runs.folders.values import parse_env_kwargs, parse_policy_kwargs
 from sb3_mets.runs.threads import TORCH_THREADS, set_torch_threads
-from sb3_mets.runs.values import parse_env_kwargs, parse_policy_kwargs
 
 __all__ = [
     "ArgumentParser",
@@ -87,8 +87,8 @@ def policy_from_arguments(parser: argparse.ArgumentParser, args: argparse.Namesp
     """(policy, env kwargs, model path or None) for parsed :func:`add_policy_arguments` flags; raises CLIError."""
     from sb3_mets.algos import ALGOS, PLANNERS
     from sb3_mets.envs.registration import env_id_problem
-    from sb3_mets.runs.policies import load_policy
-    from sb3_mets.runs.run_folders import find_model
+    from sb3_mets.runs.evaluation.policies import load_policy
+    from sb3_mets.runs.folders.layout import find_model
 
     if args.algo not in ALGOS and args.algo not in PLANNERS:
         raise CLIError(f"--algo {args.algo!r} is unknown; allowed: {', '.join(sorted([*ALGOS, *PLANNERS]))}.")

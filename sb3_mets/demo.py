@@ -17,9 +17,9 @@ from sb3_mets.cli import ArgumentParser, RunError, StoreDict
 from sb3_mets.common.io import write_csv
 from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
-from sb3_mets.runs.flights import fly, record_flight
-from sb3_mets.runs.policies import load_policy
-from sb3_mets.runs.stats import report_lines
+from sb3_mets.runs.evaluation.flights import fly, record_flight
+from sb3_mets.runs.evaluation.policies import load_policy
+from sb3_mets.runs.evaluation.stats import report_lines
 
 
 def run(policy: str, episodes: int, seed: int, out: str, env_kwargs: dict) -> list[dict]:

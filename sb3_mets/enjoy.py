@@ -29,8 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.runs.flights import fly, record_flight
-    from sb3_mets.runs.stats import report_lines
+    from sb3_mets.runs.evaluation.flights import fly, record_flight
+    from sb3_mets.runs.evaluation.stats import report_lines
 
     parser = build_parser()
     args = parser.parse_args(argv)

@@ -40,8 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mets.runs.flights import fly
-    from sb3_mets.runs.stats import report_lines, write_evaluation
+    from sb3_mets.runs.evaluation.flights import fly
+    from sb3_mets.runs.evaluation.stats import report_lines, write_evaluation
 
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -49,7 +49,7 @@ def main(argv: list[str] | None = None) -> int:
         policy, env_kwargs, model_path = policy_from_arguments(parser, args)
         breakdown = None
         if args.collisions:  # the metrics and the breakdown from one flight of the PettingZoo env
-            from sb3_mets.runs.collisions import fly_counting_collisions
+            from sb3_mets.runs.evaluation.collisions import fly_counting_collisions
 
             results, breakdown = fly_counting_collisions(policy, env_kwargs, args.episodes, args.seed, not args.stochastic)
         else:
@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     print("\n".join(report_lines(results, episodes=False, ci=True)))
     if breakdown is not None:
-        from sb3_mets.runs.collisions import breakdown_lines
+        from sb3_mets.runs.evaluation.collisions import breakdown_lines
 
         print("\n".join(breakdown_lines(breakdown)))
     print("wrote " + ", ".join(paths))

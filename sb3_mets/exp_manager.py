@@ -25,19 +25,18 @@ from sb3_mets.algos import ALGOS
 from sb3_mets.envs import METSConfig, build_vec_env
 from sb3_mets.envs.vec_env import vec_env_slots
 from sb3_mets.hpo import CONVERTERS, SAMPLERS, open_study, run_trial, write_study_report
-from sb3_mets.runs.callbacks import METSEvalCallback, METSMetricsCallback
 from sb3_mets.runs.errors import RunError
-from sb3_mets.runs.files import default_config_path, read_zoo_entry
-from sb3_mets.runs.resume import shorter_path
-from sb3_mets.runs.training import (
-    Continuing,
+from sb3_mets.runs.folders.files import default_config_path, read_zoo_entry
+from sb3_mets.runs.folders.resume import shorter_path
+from sb3_mets.runs.folders.values import parse_policy_kwargs
+from sb3_mets.runs.training.callbacks import METSEvalCallback, METSMetricsCallback
+from sb3_mets.runs.training.checks import (
     budget_overshoot,
     check_hyperparameter_keys,
     drop_unsupported_zoo_keys,
     merged_env_kwargs,
-    run_logger,
 )
-from sb3_mets.runs.values import parse_policy_kwargs
+from sb3_mets.runs.training.session import Continuing, run_logger
 
 __all__ = ["METSExperimentManager", "EVAL_SEED_OFFSET"]
 

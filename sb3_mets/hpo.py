@@ -149,7 +149,7 @@ def run_trial(manager, trial) -> float:
 
     from sb3_mets.algos import ALGOS
     from sb3_mets.common.provenance import record_origin
-    from sb3_mets.runs.callbacks import METSTrialEvalCallback
+    from sb3_mets.runs.training.callbacks import METSTrialEvalCallback
 
     kwargs = manager._hyperparams.copy()
     env = manager.create_envs(manager.n_envs, no_log=True)

@@ -157,9 +157,10 @@ def _no_algorithm(parser: argparse.ArgumentParser) -> int:
 def main(argv: list[str] | None = None) -> int:
     import sb3_mets  # noqa: F401  (registers METS-v1)
     from sb3_mets.runs.errors import RunError
-    from sb3_mets.runs.flights import final_evaluation
-    from sb3_mets.runs.resume import resume_arguments, resume_command
-    from sb3_mets.runs.training import check_writable, discard_empty_run, stops
+    from sb3_mets.runs.evaluation.flights import final_evaluation
+    from sb3_mets.runs.folders.layout import check_writable, discard_empty_run
+    from sb3_mets.runs.folders.resume import resume_arguments, resume_command
+    from sb3_mets.runs.training.session import stops
 
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()

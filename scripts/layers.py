@@ -22,7 +22,7 @@ LAYERS = (
     ("building blocks", "networks, buffers, learner bases, a model's provenance, atomic file writes"),
     ("learners", "the algorithms (mappo, qmix, iql, maddpg, ippo), the planners, the deployed ONNX actor"),
     ("registry", "the algorithms by name and the env values each reads"),
-    ("runs library", "find, load, fly and evaluate policies; callbacks, collisions, export, resume"),
+    ("runs library", "run folders and files, evaluation, training's checks and callbacks, export"),
     ("CLIs", "the entry modules, their shared helpers, rl_zoo3's experiment manager, the search spaces, experiments"),
 )
 

@@ -6,7 +6,7 @@ import pytest
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
 from sb3_mets.envs import build_vec_env
-from sb3_mets.runs.training import budget_overshoot
+from sb3_mets.runs.training.checks import budget_overshoot
 
 
 def _venv(algo):

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mets.runs.collisions import collision_breakdown, fly_counting_collisions
-from sb3_mets.runs.flights import fly
-from sb3_mets.runs.policies import load_policy
+from sb3_mets.runs.evaluation.collisions import collision_breakdown, fly_counting_collisions
+from sb3_mets.runs.evaluation.flights import fly
+from sb3_mets.runs.evaluation.policies import load_policy
 
 
 @pytest.mark.parametrize("env_kwargs", [{}, {"obstacle_radius": 0}])
@@ -56,7 +56,7 @@ def test_a_learners_breakdown_says_how_sure_it_was(algo, policy):
     from sb3_mets.algos import ALGO_ENV_KWARGS, ALGOS
     from sb3_mets.envs import mets_v1
     from sb3_mets.envs.vec_env import build_vec_env
-    from sb3_mets.runs.flights import pettingzoo_flight
+    from sb3_mets.runs.evaluation.flights import pettingzoo_flight
 
     kwargs = {**ALGO_ENV_KWARGS[algo], "agent_id": algo == "ippo"}
     model = ALGOS[algo](policy, build_vec_env(1, seed=0, **kwargs), seed=0, n_steps=50, batch_size=50)

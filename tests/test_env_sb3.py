@@ -12,7 +12,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.logger import configure
 
 from sb3_mets.envs import METRIC_KEYS, build_vec_env, mets_v1
-from sb3_mets.runs.callbacks import METSMetricsCallback
+from sb3_mets.runs.training.callbacks import METSMetricsCallback
 
 pytestmark = pytest.mark.parametrize("kind", ["supersuit", "native"])
 

@@ -105,10 +105,10 @@ def test_evaluate_bad_input(run_cli):
 
 
 def test_fly_seeds_episode_i_with_seed_plus_i_whatever_the_batch():
-    from sb3_mets.runs import flights as runs
-    from sb3_mets.runs.flights import fly
-    from sb3_mets.runs.policies import load_policy
-    from sb3_mets.runs.stats import summary_rows
+    from sb3_mets.runs.evaluation import flights as runs
+    from sb3_mets.runs.evaluation.flights import fly
+    from sb3_mets.runs.evaluation.policies import load_policy
+    from sb3_mets.runs.evaluation.stats import summary_rows
 
     planner, kwargs = load_policy("greedy_entropy", None, {"max_steps": 15})
     together = fly(planner, kwargs, 3, seed=40)

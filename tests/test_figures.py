@@ -119,7 +119,7 @@ def test_decision_times_name_the_actor_and_both_series(drawn, tmp_path):
 
 def test_snapshots_two_a_row_with_their_statistics_one_key_and_one_legend(drawn, tmp_path):
     from sb3_mets.envs.rendering import BELIEF_LABEL
-    from sb3_mets.runs.policies import load_policy
+    from sb3_mets.runs.evaluation.policies import load_policy
 
     policy, env_kwargs = load_policy("lawnmower", None, {"max_steps": 12})
     figures.plot_snapshots(policy, env_kwargs, 3, "x", steps=(1, 4, 8, 12), title="t")

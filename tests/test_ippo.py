@@ -144,7 +144,7 @@ class MaskSpy:
 def test_maskable_ppo_evaluation_never_takes_a_masked_move():
     from sb3_contrib import MaskablePPO
 
-    from sb3_mets.runs.flights import evaluate_team
+    from sb3_mets.runs.evaluation.flights import evaluate_team
 
     venv = build_vec_env(2, seed=3, n_obstacles=60, max_steps=20, agent_id=True)
     model = MaskablePPO("MlpPolicy", venv, n_steps=20, batch_size=60, n_epochs=1, seed=1)
@@ -197,7 +197,7 @@ def test_mask_known_obstacles_mappo_never_takes_a_masked_move(tmp_path):
     import torch as th
 
     from sb3_mets.mappo import MAPPO
-    from sb3_mets.runs.flights import evaluate_team
+    from sb3_mets.runs.evaluation.flights import evaluate_team
 
     model = _mappo(True)
     check = RolloutMasks()

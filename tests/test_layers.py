@@ -29,7 +29,7 @@ def test_there_are_no_import_cycles(graph):
 def test_the_checks_find_what_they_look_for():
     fake = {
         "sb3_mets.envs.core": {"sb3_mets.algos"},  # the env layer reaching up
-        "sb3_mets.runs.flights": {"sb3_mets.cli"},  # the library importing the CLI layer
+        "sb3_mets.runs.evaluation.flights": {"sb3_mets.cli"},  # the library importing the CLI layer
         "sb3_mets.common.a": {"sb3_mets.common.b"},
         "sb3_mets.common.b": {"sb3_mets.common.a"},  # a cycle within a layer
     }
@@ -39,7 +39,7 @@ def test_the_checks_find_what_they_look_for():
 
 def test_every_module_has_a_layer_and_the_import_finder_sees_function_level_imports(graph):
     assert {layers.layer_of(m) for m in graph} == set(range(len(layers.LAYERS)))
-    assert "sb3_mets.runs.flights" in graph["sb3_mets.runs.callbacks"]  # imported inside a method
+    assert "sb3_mets.runs.evaluation.flights" in graph["sb3_mets.runs.training.callbacks"]  # imported inside a method
 
 
 def test_the_standard_library_is_imported_at_the_top(tmp_path):

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from sb3_mets.runs.resume import resume_command
+from sb3_mets.runs.folders.resume import resume_command
 from sb3_mets.train import main
 
 ROOT = Path(__file__).resolve().parent.parent

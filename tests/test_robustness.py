@@ -110,7 +110,7 @@ def test_a_stop_during_the_evaluation_at_a_block_end_is_evaluated_on_resume(run_
     """A stop (SIGTERM: a test runner started in the background may ignore Ctrl-C's SIGINT, and so would the
     training) while the evaluation at 1,200 agent-steps runs: the model is saved at 1,200 without that evaluation;
     the resumed run evaluates that block first (a progress row at 1,200), then trains on, every block once."""
-    from sb3_mets.runs import flights
+    from sb3_mets.runs.evaluation import flights
 
     evaluate_team, stopped = flights.evaluate_team, []
 

@@ -77,8 +77,8 @@ def test_benchmark_env_prints_and_writes_json(tmp_path):
 
 @pytest.mark.slow
 def test_benchmark_train_and_latency_functions(tmp_path):
-    from sb3_mets.runs.bench_train import bench_train
-    from sb3_mets.runs.measure import bench_ego_latency, bench_latency
+    from sb3_mets.benchmarks.measure import bench_ego_latency, bench_latency
+    from sb3_mets.benchmarks.train import bench_train
 
     parts = []
     median, rates = bench_train("mappo", repeats=1, rollouts=1, parts=parts)
@@ -95,7 +95,7 @@ def test_benchmark_train_and_latency_functions(tmp_path):
 def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatch, capsys):
     """A drift of the machine's speed must touch both VecEnvs alike: their runs alternate, and the ratio is also
     taken per pair of neighbouring runs."""
-    import sb3_mets.runs.bench_train as bench
+    import sb3_mets.benchmarks.train as bench
 
     calls = []
 
@@ -116,7 +116,7 @@ def test_train_benchmark_alternates_the_vec_envs_and_pairs_their_runs(monkeypatc
 
 
 def test_train_benchmark_times_a_ranges_learner_on_its_ranges_and_on_the_default_scenario(monkeypatch, capsys):
-    import sb3_mets.runs.bench_train as bench
+    import sb3_mets.benchmarks.train as bench
 
     calls = []
 
@@ -167,7 +167,7 @@ def test_lawnmower_paths_cover_the_map_and_it_flies_them():
 
 @pytest.mark.slow
 def test_soak_runs_the_episodes_and_samples_memory():
-    from sb3_mets.runs.bench_env import soak
+    from sb3_mets.benchmarks.soak import soak
 
     row = soak({"max_steps": 5}, episodes=200, copies=10, samples=4)
     assert row["episodes"] >= 200 and len(row["rss_mb"]) == 4 and all(m > 0 for m in row["rss_mb"])
@@ -175,9 +175,28 @@ def test_soak_runs_the_episodes_and_samples_memory():
     assert proc.returncode == 2 and "--episodes 0 is invalid" in proc.stderr
 
 
+def test_the_memory_probe_measures_the_env_without_torch():
+    """The env benchmark's memory probe is a module of its own that loads only the env layer for the env without
+    SB3, so that its figure is the env's; it prints one JSON line of both memories."""
+    code = (
+        "import sys; from sb3_mets.benchmarks.memory_probe import probe; "
+        "row = probe(4, {'max_steps': 5}, 'batch', steps=20); print(sorted(row), 'torch' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "['rss_imports_mb', 'rss_mb'] False"
+    proc = subprocess.run(
+        [sys.executable, "-m", "sb3_mets.benchmarks.memory_probe", "4", '{"max_steps": 5}', "sb3"],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    row = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert row["rss_mb"] >= row["rss_imports_mb"] > 0
+
+
 def test_policy_kwargs_strings_are_read_without_eval():
     from sb3_mets.runs import RunError
-    from sb3_mets.runs.values import parse_policy_kwargs
+    from sb3_mets.runs.folders.values import parse_policy_kwargs
 
     assert parse_policy_kwargs("dict(net_arch=[64, 64], mixer_embed_dim=32)") == {"net_arch": [64, 64], "mixer_embed_dim": 32}
     assert parse_policy_kwargs("{'net_arch': [32]}") == {"net_arch": [32]}
@@ -187,7 +206,7 @@ def test_policy_kwargs_strings_are_read_without_eval():
 
 
 def test_key_value_items_keep_a_dict_string_whose_colons_are_not_yaml():
-    from sb3_mets.runs.values import parse_env_kwargs, parse_policy_kwargs
+    from sb3_mets.runs.folders.values import parse_env_kwargs, parse_policy_kwargs
 
     text = "dict(net_arch=[64, 64], critic_extractor_kwargs={'pool': 1})"
     items = parse_env_kwargs([f"policy_kwargs:{text}", "gcla:True", "grid:[30, 30]", "sched:lin_5e-4", "m:{a: 1}"])

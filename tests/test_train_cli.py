@@ -224,7 +224,7 @@ def test_schedules_tensorboard_and_checkpoints(tmp_path):
 
     model = MAPPO.load(run / "METS-v1.zip")
     assert model.policy.net_arch == [32, 32] and model.env_config["max_steps"] == 20
-    from sb3_mets.runs.files import read_run_yaml
+    from sb3_mets.runs.folders.files import read_run_yaml
 
     assert read_run_yaml(str(run / "METS-v1" / "args.yml"))["vec_env"] == "supersuit"
 

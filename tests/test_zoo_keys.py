@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import yaml
 
-from sb3_mets.runs.training import UNSUPPORTED_ZOO_KEYS, ZOO_KEYS
+from sb3_mets.runs.training.checks import UNSUPPORTED_ZOO_KEYS, ZOO_KEYS
 
 TINY = ["--algo", "mappo", "-n", "600", "--seed", "3", "-f", "logs", "--eval-freq", "-1"]
 TINY_PARAMS = ["n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1"]

@@ -3,7 +3,7 @@
 SB3's ``save`` writes a model's attributes into the ``data`` of its ``.zip``; an sb3_mets model carries three:
 ``sb3_mets_algo`` (the registered name of the algorithm that made it), ``env_id`` (the METS version it learned
 on) and ``env_config`` (its scenario). :func:`check_model` reads them, without unpickling anything, and every
-loader calls it: a learner's ``load``, the runs library's :func:`~sb3_mets.runs.policies.load_policy` and the
+loader calls it: a learner's ``load``, the runs library's :func:`~sb3_mets.runs.evaluation.policies.load_policy` and the
 training's ``-i`` / ``--resume``.
 """
 

@@ -170,7 +170,7 @@ def plot_snapshots(policy: Any, env_kwargs: dict, seed: int, path: str, steps=(1
     the episode's statistics so far under its title; one belief key and one legend for all of them."""
     from sb3_mets.envs import mets_v1
     from sb3_mets.envs.rendering import BELIEF_LABEL, MARKS, draw_map, episode_lines
-    from sb3_mets.runs.flights import pettingzoo_flight
+    from sb3_mets.runs.evaluation.flights import pettingzoo_flight
 
     env = mets_v1.parallel_env(render_mode="rgb_array", **env_kwargs)  # a render mode: the env keeps the trails
     wanted = sorted({s for s in steps if 0 < s <= env.config.max_steps})

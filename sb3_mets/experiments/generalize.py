@@ -161,10 +161,10 @@ def _decision_times(out: str, model_path: str, calls: int, report) -> list[dict[
     """Fig. 11's cases that the trained model's ranges hold (its own team and map, for a model of one scenario),
     timed on that one model: per UAV, its ``predict``, the exported actor's (with onnxruntime) and the ego
     observation; cached in ``out/generalize_decision_times.json``."""
+    from sb3_mets.benchmarks.measure import FIG11_CASES, bench_ego_latency
     from sb3_mets.common.provenance import saved_data
     from sb3_mets.envs.scenarios import ScenarioRanges
     from sb3_mets.experiments.paper import decision_times
-    from sb3_mets.runs.measure import FIG11_CASES, bench_ego_latency
 
     data = saved_data(model_path)
     config = data.get("env_config") or {}

@@ -232,9 +232,9 @@ class EvalJob:
 
     def run(self) -> dict[str, Any]:
         """The evaluation's JSON (computed once; a later run reads the cached file)."""
-        from sb3_mets.runs.flights import fly
-        from sb3_mets.runs.policies import load_policy
-        from sb3_mets.runs.stats import write_evaluation
+        from sb3_mets.runs.evaluation.flights import fly
+        from sb3_mets.runs.evaluation.policies import load_policy
+        from sb3_mets.runs.evaluation.stats import write_evaluation
 
         path = self.prefix + ".json"
         digest = _sha256(self.model_path) if self.model_path else None

@@ -238,7 +238,7 @@ def _reliable(ev: Evaluations, rows, planners, out, failures, report) -> tuple[l
 
 
 def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, report) -> list[str]:
-    from sb3_mets.runs.policies import load_policy
+    from sb3_mets.runs.evaluation.policies import load_policy
 
     folder = os.path.join(out, "figures")
     env_steps = budget // METSConfig().n_uavs  # the protocol trains on the default scenario
@@ -293,7 +293,7 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
     """Fig. 11 (cached in ``out/decision_times.json``): ETS-MAPPO actors on each of its cases, one UAV's
     observation in, its action out (as the benchmark): the SB3 model's ``predict`` and, with onnxruntime
     installed, the exported actor's."""
-    from sb3_mets.runs.measure import FIG11_CASES, bench_latency
+    from sb3_mets.benchmarks.measure import FIG11_CASES, bench_latency
 
     def time_case(n_uavs: int, grid: int, tmp: str, onnx: bool) -> dict[str, float]:
         row = {"ms_per_uav": 1e3 * bench_latency(n_uavs, grid, calls, tmp)}
@@ -306,7 +306,7 @@ def _decision_times(out: str, calls: int, report) -> list[dict[str, Any]]:
 
 
 def _write_report(out, tables, figures, failures, budget, seeds, params=None) -> None:
-    from sb3_mets.runs.measure import machine_info
+    from sb3_mets.benchmarks.measure import machine_info
 
     info = machine_info()
     lines = [

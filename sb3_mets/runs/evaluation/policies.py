@@ -12,7 +12,7 @@ from sb3_mets.common.provenance import WrongModelError, check_model, scenario_mi
 from sb3_mets.envs import EnvVersionError, METSConfig
 from sb3_mets.envs.scenarios import ScenarioRanges
 from sb3_mets.runs.errors import RunError
-from sb3_mets.runs.files import read_run_config
+from sb3_mets.runs.folders.files import read_run_config
 
 __all__ = ["load_policy"]
 

@@ -169,8 +169,8 @@ def record_flight(
 def final_evaluation(algo: str, model_path: str, episodes: int) -> list[str]:
     """``train --final-eval N``: the saved model flown for ``episodes`` episodes (seeds 0..N-1, deterministic), as
     printable lines (mean ± std of each metric)."""
-    from sb3_mets.runs.policies import load_policy
-    from sb3_mets.runs.stats import report_lines
+    from sb3_mets.runs.evaluation.policies import load_policy
+    from sb3_mets.runs.evaluation.stats import report_lines
 
     policy, env_kwargs = load_policy(algo, model_path, {})
     results = fly(policy, env_kwargs, episodes, seed=0)

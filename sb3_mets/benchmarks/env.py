@@ -1,33 +1,21 @@
-"""The env's benchmarks (``python -m sb3_mets.benchmark env|latency|soak``): agent-steps per second of random
-rollouts on the PettingZoo env and the VecEnvs, resident memory, an actor's decision time, a long soak."""
+"""The env's benchmark (``python -m sb3_mets.benchmark env``): agent-steps per second of random rollouts on the
+PettingZoo env and the VecEnvs, and the resident memory of a fresh process running the native VecEnv
+(:mod:`~sb3_mets.benchmarks.memory_probe`)."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import statistics
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
-from sb3_mets.runs.measure import FIG11_CASES, bench_ego_latency, bench_latency
-
-__all__ = [
-    "pin",
-    "bench_pettingzoo",
-    "bench_vec_env",
-    "run_env_benchmarks",
-    "run_latency_benchmarks",
-    "soak",
-    "run_soak_benchmarks",
-    "print_row",
-]
+__all__ = ["pin", "bench_pettingzoo", "bench_vec_env", "run_env_benchmarks", "print_row"]
 
 
 def pin(cores: int) -> str:
@@ -97,14 +85,6 @@ def bench_vec_env(make: Callable[[], Any], seconds: float, repeats: int, seed: i
     return result
 
 
-def _rss_mb() -> float:
-    try:
-        with open(f"/proc/{os.getpid()}/status") as f:
-            return int(f.read().split("VmRSS:")[1].split()[0]) / 1024
-    except (OSError, IndexError, ValueError):
-        return float("nan")
-
-
 def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict[str, Any]]:
     from sb3_mets.envs import build_vec_env
 
@@ -137,30 +117,13 @@ def run_env_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[d
     return rows
 
 
-_MEMORY_PROBE = """
-import json, os, sys, numpy as np
-import sb3_mets.envs
-def _rss_mb():  # as sb3_mets.runs.bench_env's, which this probe does not import (it imports SB3)
-    with open(f"/proc/{os.getpid()}/status") as f:
-        return int(f.read().split("VmRSS:")[1].split()[0]) / 1024
-kind = getattr(sb3_mets.envs, "METSVecEnv" if sys.argv[3] == "sb3" else "METSBatchEnv")  # imports what it needs
-before = _rss_mb()
-venv = kind(int(sys.argv[1]), seed=0, **json.loads(sys.argv[2]))
-venv.reset()
-actions = np.random.default_rng(0).integers(0, venv.action_space.n, (64, venv.num_envs))
-for i in range(1000):
-    venv.step(actions[i % 64])
-print(json.dumps({"rss_imports_mb": before, "rss_mb": _rss_mb()}))
-"""
-
-
 def _native_memory(copies: int, env_kwargs: dict) -> dict[str, float]:
     """Resident memory of a fresh process running the native VecEnv (SB3's ``METSVecEnv``, ``rss_mb``, of which
     ``rss_imports_mb`` before it was made) and of one running the same env without SB3 (``METSBatchEnv``,
     ``rss_batch_mb``: no torch)."""
 
     def probe(kind: str) -> dict[str, float]:
-        args = [sys.executable, "-c", _MEMORY_PROBE, str(copies), json.dumps(env_kwargs), kind]
+        args = [sys.executable, "-m", "sb3_mets.benchmarks.memory_probe", str(copies), json.dumps(env_kwargs), kind]
         return json.loads(subprocess.run(args, capture_output=True, text=True, check=True).stdout.strip().splitlines()[-1])
 
     sb3, batch = probe("sb3"), probe("batch")
@@ -173,76 +136,3 @@ def print_row(row: dict[str, Any]) -> None:
         f"  {row['path']:20s} copies {row['copies']:4d}   {row['agent_steps_per_s']:12,.0f} agent-steps/s   {spread}",
         flush=True,
     )
-
-
-def run_latency_benchmarks(env_kwargs: dict, seconds: float, repeats: int) -> list[dict]:
-    rows = []
-    cases = FIG11_CASES
-    runtimes = ["sb3"] + (["onnx"] if importlib.util.find_spec("onnxruntime") else [])
-    with tempfile.TemporaryDirectory() as tmpdir:
-        for n_uavs, grid in cases:
-            for runtime in runtimes:
-                per = [bench_latency(n_uavs, grid, 300, tmpdir, onnx=runtime == "onnx") for _ in range(repeats)]
-                row = {
-                    "benchmark": "latency",
-                    "runtime": runtime,
-                    "n_uavs": n_uavs,
-                    "grid": grid,
-                    "ms_per_uav": 1e3 * statistics.median(per),
-                    "repeats_ms": [1e3 * p for p in per],
-                }
-                rows.append(row)
-                print(
-                    f"  {n_uavs:2d} UAVs  {grid}x{grid} grid  {runtime:4s}  {row['ms_per_uav']:.3f} ms per UAV decision",
-                    flush=True,
-                )
-        for n_uavs, grid in [(3, 20), (8, 40)]:  # EGO-MAPPO: one model for both
-            per = [bench_ego_latency(n_uavs, grid, 300, tmpdir) for _ in range(repeats)]
-            decision, observation = (statistics.median(p[i] for p in per) for i in (0, 1))
-            row = {"benchmark": "latency", "runtime": "sb3", "algo": "ego_mappo", "n_uavs": n_uavs, "grid": grid}
-            rows.append(row | {"ms_per_uav": 1e3 * decision, "observation_ms_per_uav": 1e3 * observation})
-            print(
-                f"  {n_uavs:2d} UAVs  {grid}x{grid} grid  ego_mappo  {1e3 * decision:.3f} ms per UAV decision, "
-                f"{1e3 * observation:.3f} ms per UAV of the ego observation",
-                flush=True,
-            )
-    return rows
-
-
-def soak(env_kwargs: dict, episodes: int, copies: int = 50, samples: int = 10, seed: int = 0) -> dict[str, Any]:
-    """Run ``episodes`` random-policy episodes on the native VecEnv (``copies`` at once) and sample the resident
-    memory ``samples`` times along the way: a leak shows as growth from the first sample to the last."""
-    from sb3_mets.envs import build_vec_env
-
-    venv = build_vec_env(copies, seed=seed, **env_kwargs)
-    rng = np.random.default_rng(seed)
-    venv.reset()
-    done_episodes, rss, t0 = 0, [], time.perf_counter()
-    every = max(episodes // samples, 1)
-    next_sample = every
-    while done_episodes < episodes:
-        _, _, dones, _ = venv.step(rng.integers(0, venv.action_space.n, venv.num_envs))
-        done_episodes += int(dones[:: venv.config.n_uavs].sum())
-        if done_episodes >= next_sample:
-            rss.append(_rss_mb())
-            next_sample += every
-    venv.close()
-    return {
-        "benchmark": "soak",
-        "path": f"native/{copies}",
-        "episodes": done_episodes,
-        "seconds": time.perf_counter() - t0,
-        "rss_mb": rss,
-        "growth_mb": rss[-1] - rss[0],
-    }
-
-
-def run_soak_benchmarks(env_kwargs: dict, seconds: float, repeats: int, episodes: int = 10_000) -> list[dict]:
-    row = soak(env_kwargs, episodes)
-    print(
-        f"  {row['episodes']} episodes in {row['seconds']:.1f} s: resident memory "
-        + " ".join(f"{m:.1f}" for m in row["rss_mb"])
-        + f" MB (first to last sample: {row['growth_mb']:+.1f} MB)",
-        flush=True,
-    )
-    return [row]

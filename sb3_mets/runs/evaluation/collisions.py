@@ -16,7 +16,7 @@ probability π(a|o) of the move taken at an avoidable collision (near 1/9 for a 
 policy prefers), and ``unsafe_mass``, the mean over all UAV-steps of the probability on the moves the action masks
 forbid (both before any masking of the policy's own).
 
-The PettingZoo env flies the episodes (episode i seeded ``seed + i``, as :func:`~sb3_mets.runs.flights.fly`), and
+The PettingZoo env flies the episodes (episode i seeded ``seed + i``, as :func:`~sb3_mets.runs.evaluation.flights.fly`), and
 :func:`fly_counting_collisions` gives the episodes' metrics from the same flight, so that an evaluation with the
 breakdown flies each episode once.
 """
@@ -55,10 +55,10 @@ def collision_breakdown(
 def fly_counting_collisions(
     policy: Any, env_kwargs: dict[str, Any], episodes: int, seed: int, deterministic: bool = True
 ) -> tuple[list[dict[str, float]], dict[str, float]]:
-    """Each episode's metrics (those :func:`~sb3_mets.runs.flights.fly` gives) and :func:`collision_breakdown`'s
+    """Each episode's metrics (those :func:`~sb3_mets.runs.evaluation.flights.fly` gives) and :func:`collision_breakdown`'s
     counts, from one flight of the PettingZoo env."""
     from sb3_mets.envs import mets_v1
-    from sb3_mets.runs.flights import pettingzoo_flight
+    from sb3_mets.runs.evaluation.flights import pettingzoo_flight
 
     if episodes < 1:
         raise ValueError(f"episodes={episodes} is invalid; allowed: an integer >= 1.")

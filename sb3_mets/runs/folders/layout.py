@@ -1,13 +1,16 @@
-"""A run's model in the RL Zoo's log layout (``logs/ALGO/ENV_N/``): final, best, or a checkpoint."""
+"""A run folder in the RL Zoo's log layout (``logs/ALGO/ENV_N/``): its model (final, best, or a checkpoint), a
+log folder checked writable before a training, and a run folder left empty by a failed one removed."""
 
 from __future__ import annotations
 
 import os
 import re
+import shutil
+import tempfile
 
 from sb3_mets.runs.errors import RunError
 
-__all__ = ["find_model", "checkpoint_steps"]
+__all__ = ["find_model", "checkpoint_steps", "check_writable", "discard_empty_run"]
 
 #: the checkpoints of ``--save-freq`` (SB3's CheckpointCallback with the Zoo's prefix); N counts agent-steps
 _CHECKPOINT = re.compile(r"rl_model_(\d+)_steps\.zip")
@@ -61,3 +64,24 @@ def checkpoint_steps(run: str) -> list[int]:
         if match:
             found.append(int(match.group(1)))
     return sorted(found)
+
+
+def check_writable(folder: str) -> None:
+    """A RunError before training, not after it, when the log folder cannot be written."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write_test_"):
+            pass
+    except OSError as err:
+        raise RunError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
+
+
+def discard_empty_run(run_folder: str) -> None:
+    """Remove a run folder that holds no model (a training that failed before saving any), and its algorithm's
+    folder if that run was all it held: no empty runs are left to be found as the latest."""
+    if not os.path.isdir(run_folder) or any(name.endswith(".zip") for name in os.listdir(run_folder)):
+        return
+    shutil.rmtree(run_folder, ignore_errors=True)
+    algo_folder = os.path.dirname(run_folder)
+    if os.path.isdir(algo_folder) and not os.listdir(algo_folder):
+        os.rmdir(algo_folder)

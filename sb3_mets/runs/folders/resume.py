@@ -8,7 +8,7 @@ import zipfile
 
 from sb3_mets.envs.registration import RETIRED_ENV_IDS
 from sb3_mets.runs.errors import RunError
-from sb3_mets.runs.files import read_run_yaml
+from sb3_mets.runs.folders.files import read_run_yaml
 
 __all__ = ["resume_arguments", "resume_command", "shorter_path"]
 

@@ -43,7 +43,7 @@ def read_run_config(model_path: str, env_id: str = "METS-v1") -> dict[str, Any]:
 def zoo_config_folder() -> Path:
     """The folder of the Zoo configs: ``sb3_mets/zoo_configs/`` in an installed package (the build copies them
     there, setup.py), else ``zoo_configs/`` beside the package (a source checkout, an editable install)."""
-    package = Path(__file__).resolve().parent.parent
+    package = Path(__file__).resolve().parents[2]  # sb3_mets/, from sb3_mets/runs/folders/
     inside = package / "zoo_configs"
     return inside if inside.is_dir() else package.parent / "zoo_configs"
 

@@ -10,16 +10,16 @@ import sys
 import time
 from typing import Any
 
-from sb3_mets.runs.bench_env import print_row
+from sb3_mets.benchmarks.env import print_row
+from sb3_mets.runs.folders.values import parse_policy_kwargs
 from sb3_mets.runs.threads import TORCH_THREADS
-from sb3_mets.runs.values import parse_policy_kwargs
 
 __all__ = ["bench_train", "run_train_benchmarks", "run_busy_benchmarks"]
 
 
 def _zoo_hyperparams(algo: str, overrides: dict[str, Any] | None = None) -> dict[str, Any]:
     """The algorithm's METS-v1 zoo config, ``overrides`` (``-params``) over it, as ``train`` reads them."""
-    from sb3_mets.runs.files import default_config_path, read_zoo_entry
+    from sb3_mets.runs.folders.files import default_config_path, read_zoo_entry
 
     hp = read_zoo_entry(default_config_path(algo), "METS-v1", algo)
     hp.update(overrides or {})

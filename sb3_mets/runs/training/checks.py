@@ -1,39 +1,27 @@
-"""What a training run checks and sets up around ``model.learn``: hyperparameter keys, the env values, the
-budget, the logger, and the signals that stop it."""
+"""What a training checks before it starts: the hyperparameter keys a config entry may hold, the env values
+(the config's, the command line's and what the learner reads, one over the other), and whether the budget is a
+whole number of collections. Each problem is a :class:`~sb3_mets.runs.errors.RunError` (or a printed line, for
+the budget) before any folder exists."""
 
 from __future__ import annotations
 
-import contextlib
 import inspect
-import os
-import shutil
-import signal
-import tempfile
-from collections.abc import Iterator
 from typing import Any
 
-from stable_baselines3.common.logger import Logger, make_output_format
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from stable_baselines3.common.type_aliases import TrainFrequencyUnit
-from stable_baselines3.common.utils import configure_logger
 
 from sb3_mets.runs.errors import RunError
-from sb3_mets.runs.progress_log import ContinuedCSVOutputFormat
-from sb3_mets.runs.values import parse_policy_kwargs
+from sb3_mets.runs.folders.values import parse_policy_kwargs
 
 __all__ = [
-    "check_writable",
-    "discard_empty_run",
-    "Continuing",
     "ZOO_KEYS",
+    "UNSUPPORTED_ZOO_KEYS",
     "accepted_parameters",
     "check_hyperparameter_keys",
-    "UNSUPPORTED_ZOO_KEYS",
     "drop_unsupported_zoo_keys",
     "merged_env_kwargs",
     "budget_overshoot",
-    "run_logger",
-    "stops",
 ]
 
 #: keys of a Zoo config entry that are the Zoo's (or ours), not the algorithm's
@@ -167,69 +155,3 @@ def budget_overshoot(model, steps: int, n_uavs: int, already: int = 0) -> str | 
         f"({what} = {unit} agent-steps): training runs {done} agent-steps ({done / n_uavs:g} env steps), "
         f"{extra} agent-steps ({extra / n_uavs:g} env steps) past -n."
     )
-
-
-def run_logger(model, run_folder: str, name: str, verbose: int, resume: bool) -> Logger:
-    """SB3's logger as ``learn`` would set it up (stdout, and TensorBoard where the model has a folder), plus
-    ``progress.csv`` in the run folder: continued, not replaced, when the run is resumed."""
-    logger = configure_logger(verbose, model.tensorboard_log, name.upper(), reset_num_timesteps=not resume)
-    path = os.path.join(run_folder, "progress.csv")
-    logger.output_formats.append(ContinuedCSVOutputFormat(path) if resume else make_output_format("csv", run_folder))
-    return logger
-
-
-@contextlib.contextmanager
-def stops() -> Iterator[list[int]]:
-    """Ctrl-C (SIGINT, unless the process ignores it) and SIGTERM, while inside, each raise KeyboardInterrupt (so
-    that the training stops and the model is saved, as rl_zoo3 does on Ctrl-C) and are noted in the yielded list:
-    a caller tells a stopped training from a finished one after rl_zoo3's ``learn``, which swallows the
-    KeyboardInterrupt."""
-    seen: list[int] = []
-
-    def note(signum, frame):
-        seen.append(signum)
-        raise KeyboardInterrupt
-
-    ignored = signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # e.g. a shell's background job: stays ignored
-    caught = (signal.SIGTERM,) if ignored else (signal.SIGINT, signal.SIGTERM)
-    previous = {sig: signal.signal(sig, note) for sig in caught}
-    try:
-        yield seen
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
-
-
-class Continuing:
-    """A model whose ``learn`` continues its timestep count, for a caller that calls ``model.learn(n)`` (rl_zoo3's
-    ``ExperimentManager.learn``), which starts it again, and with it the schedules and the logs' x axis."""
-
-    def __init__(self, model) -> None:
-        self._model = model
-
-    def __getattr__(self, name: str):
-        return getattr(self._model, name)
-
-    def learn(self, *args, **kwargs):
-        return self._model.learn(*args, reset_num_timesteps=False, **kwargs)
-
-
-def check_writable(folder: str) -> None:
-    """A RunError before training, not after it, when the log folder cannot be written."""
-    try:
-        os.makedirs(folder, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=folder, prefix=".write_test_"):
-            pass
-    except OSError as err:
-        raise RunError(f"cannot write to the log folder {folder!r} ({err.strerror}); give a writable one with -f.") from err
-
-
-def discard_empty_run(run_folder: str) -> None:
-    """Remove a run folder that holds no model (a training that failed before saving any), and its algorithm's
-    folder if that run was all it held: no empty runs are left to be found as the latest."""
-    if not os.path.isdir(run_folder) or any(name.endswith(".zip") for name in os.listdir(run_folder)):
-        return
-    shutil.rmtree(run_folder, ignore_errors=True)
-    algo_folder = os.path.dirname(run_folder)
-    if os.path.isdir(algo_folder) and not os.listdir(algo_folder):
-        os.rmdir(algo_folder)

@@ -131,8 +131,8 @@ class METSEvalCallback(EvalCallback):
 
     def _evaluate(self) -> bool:
         """One evaluation of ``n_eval_episodes`` team episodes: recorded, saved, logged; the best model kept."""
-        from sb3_mets.runs.flights import evaluate_team
-        from sb3_mets.runs.stats import summarize
+        from sb3_mets.runs.evaluation.flights import evaluate_team
+        from sb3_mets.runs.evaluation.stats import summarize
 
         if self.model.get_vec_normalize_env() is not None:
             sync_envs_normalization(self.training_env, self.eval_env)
