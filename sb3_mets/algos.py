@@ -2,7 +2,7 @@
 name, each with what it needs (docs/architecture.md, "The registry").
 
 A learner of ours declares its needs on its class (``algo_name``, ``env_reads``, ``label``, ``search_space``:
-:class:`~sb3_mets.common.mets_model.METSModelMixin`); the independent PPOs are SB3's and sb3-contrib's own
+:class:`~sb3_mets.common.learners.mets_model.METSModelMixin`); the independent PPOs are SB3's and sb3-contrib's own
 classes, whose needs :data:`sb3_mets.ippo.LEARNERS` declares. Adding a learner is its own files and its class
 in one of the tuples read here (its package's variants, or :data:`BASELINES`).
 """
@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sb3_mets.common.learner_spec import LearnerSpec
+from sb3_mets.common.learners.spec import LearnerSpec
 from sb3_mets.heuristics import PLANNERS
 from sb3_mets.ippo import LEARNERS as IPPO_LEARNERS
 from sb3_mets.iql import IQL

@@ -14,7 +14,7 @@ import os
 import sys
 
 from sb3_mets.cli import ArgumentParser, RunError, StoreDict
-from sb3_mets.common.io import write_csv
+from sb3_mets.common.records.io import write_csv
 from sb3_mets.envs import METRIC_KEYS
 from sb3_mets.heuristics import PLANNERS
 from sb3_mets.runs.evaluation.flights import fly, record_flight

@@ -97,9 +97,9 @@ class OnnxActor:
         :param seed: seed of the first reset (copy i gets ``seed + i``)
         :param render_mode: None or ``"rgb_array"``
         :param changes: scenario values to change (``max_steps``, ``n_targets``, ...); the keys that set the
-            observation (:data:`~sb3_mets.common.provenance.SHAPE_KEYS`) must keep the actor's values
+            observation (:data:`~sb3_mets.common.records.provenance.SHAPE_KEYS`) must keep the actor's values
         """
-        from sb3_mets.common.provenance import scenario_mismatch
+        from sb3_mets.common.records.provenance import scenario_mismatch
         from sb3_mets.envs import METSBatchEnv, METSConfig
         from sb3_mets.envs.registration import env_id_problem
 

@@ -226,9 +226,9 @@ class METSExperimentManager(ExperimentManager):
 
     # ------------------------------------------------------------------ training
     def setup_experiment(self):
-        """rl_zoo3's, then the model is given its records (:func:`~sb3_mets.common.provenance.record_origin`: the
+        """rl_zoo3's, then the model is given its records (:func:`~sb3_mets.common.records.provenance.record_origin`: the
         algorithm's name, the env id and the scenario, saved in every .zip it writes; SB3's own PPOs have none)."""
-        from sb3_mets.common.provenance import record_origin
+        from sb3_mets.common.records.provenance import record_origin
 
         try:
             results = super().setup_experiment()
@@ -240,7 +240,7 @@ class METSExperimentManager(ExperimentManager):
 
     def _load_pretrained_agent(self, hyperparams: dict[str, Any], env: VecEnv):
         """rl_zoo3's (``-i``, ``--resume``), refusing a model made by another sb3_mets algorithm first."""
-        from sb3_mets.common.provenance import WrongModelError, check_model
+        from sb3_mets.common.records.provenance import WrongModelError, check_model
 
         flag = f"--resume {self.resume_run}: " if self.resume_run else "-i "
         try:

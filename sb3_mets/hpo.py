@@ -148,7 +148,7 @@ def run_trial(manager, trial) -> float:
     import optuna
 
     from sb3_mets.algos import ALGOS
-    from sb3_mets.common.provenance import record_origin
+    from sb3_mets.common.records.provenance import record_origin
     from sb3_mets.runs.training.callbacks import METSTrialEvalCallback
 
     kwargs = manager._hyperparams.copy()
@@ -191,7 +191,7 @@ def run_trial(manager, trial) -> float:
 def write_study_report(study, prefix: str, metric: str) -> list[str]:
     """``prefix``.csv (one row per trial: number, state, value, params, times) and, when trials have finished,
     ``prefix``_history.png and ``prefix``_importances.png (Optuna's matplotlib plots)."""
-    from sb3_mets.common.io import atomic_open, write_csv
+    from sb3_mets.common.records.io import atomic_open, write_csv
 
     names = sorted({k for t in study.trials for k in t.params})
     rows = [

@@ -13,7 +13,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, BASELINES
-from sb3_mets.common.joint_buffer import JointReplayBuffer
+from sb3_mets.common.buffers.joint import JointReplayBuffer
 from sb3_mets.envs import build_vec_env
 from sb3_mets.heuristics import GreedyEntropy, Lawnmower
 from sb3_mets.maddpg import gumbel_softmax_actions

@@ -1,5 +1,6 @@
-"""The STEE critic's speed helpers (sb3_mets.common.speedups) against the straightforward forms they replace:
-the same values and gradients on random inputs with the same weights, and saved models' parameters unchanged."""
+"""The STEE critic's speed tricks (the STEE extractor's helpers and ConvLSTM.forward, each beside what it speeds
+up) against the straightforward forms they replace: the same values and gradients on random inputs with the
+same weights, and saved models' parameters unchanged."""
 
 from __future__ import annotations
 
@@ -9,19 +10,25 @@ import torch as th
 from gymnasium import spaces
 from torch import nn
 
-from sb3_mets.common.conv_lstm import ConvLSTM
-from sb3_mets.common.extractors import STEEExtractor
-from sb3_mets.common.noisy import NoisyLinear
-from sb3_mets.common.speedups import avg_pool_by_matmul, avg_pool_matrix, per_cell_linear, unroll_conv_lstm
+from sb3_mets.common.nets.conv_lstm import ConvLSTM
+from sb3_mets.common.nets.extractors import STEEExtractor, avg_pool_by_matmul, avg_pool_matrix, per_cell_linear
+from sb3_mets.common.nets.noisy import NoisyLinear
 from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import ETSMAPPO
 
 TOL = 1e-5
 
 
+def _cell_step(cell, x, h, c):
+    """One ConvLSTM cell's step as Shi et al. write it: the four gates from the chunks of its convolution."""
+    i, f, o, g = cell.gates(th.cat([x, h], dim=1)).chunk(4, dim=1)
+    c = th.sigmoid(f) * c + th.sigmoid(i) * th.tanh(g)
+    return th.sigmoid(o) * th.tanh(c), c
+
+
 def _plain_unroll(conv_lstm: ConvLSTM, x, state, episode_starts):
-    """The ConvLSTM unrolled the plain way: every step, every layer, each cell's own forward (four gates from
-    the chunks of its convolution), the state multiplied by the keep mask at every step."""
+    """The ConvLSTM unrolled the plain way: every step, every layer, each cell's step (:func:`_cell_step`), the
+    state multiplied by the keep mask at every step."""
     hs = [state[:, k, 0] for k in range(conv_lstm.n_layers)]
     cs = [state[:, k, 1] for k in range(conv_lstm.n_layers)]
     outputs = []
@@ -29,7 +36,7 @@ def _plain_unroll(conv_lstm: ConvLSTM, x, state, episode_starts):
         keep = (1.0 - episode_starts[t].float()).view(-1, 1, 1, 1)
         inp = x[t]
         for k, cell in enumerate(conv_lstm.cells):
-            hs[k], cs[k] = cell(inp, hs[k] * keep, cs[k] * keep)
+            hs[k], cs[k] = _cell_step(cell, inp, hs[k] * keep, cs[k] * keep)
             inp = hs[k]
         outputs.append(inp)
     final = th.stack([th.stack([h, c], dim=1) for h, c in zip(hs, cs)], dim=1)
@@ -64,7 +71,7 @@ def _assert_close_grads(got: dict, expected: dict) -> None:
 
 
 @pytest.mark.parametrize("channels", [(4, 4), (3, 3, 3)])
-def test_unroll_conv_lstm_is_the_plain_step_by_step_unroll(channels):
+def test_the_conv_lstm_unroll_is_the_plain_step_by_step_one(channels):
     th.manual_seed(0)
     conv_lstm = ConvLSTM(5, channels)
     T, N, H, W = 6, 4, 5, 7
@@ -72,7 +79,7 @@ def test_unroll_conv_lstm_is_the_plain_step_by_step_unroll(channels):
     state = th.randn(N, *conv_lstm.state_shape(H, W))
     starts = th.zeros(T, N)
     starts[0, 1] = starts[3, 0] = starts[3, 2] = 1.0  # resets at some steps only, for some samples
-    out, final = unroll_conv_lstm(conv_lstm.cells, x, state, starts)
+    out, final = conv_lstm(x, state, starts)
     ref_out, ref_final = _plain_unroll(conv_lstm, x, state, starts)
     assert out.shape == ref_out.shape and final.shape == ref_final.shape
     assert th.allclose(out, ref_out, atol=TOL) and th.allclose(final, ref_final, atol=TOL)
@@ -86,17 +93,8 @@ def test_unroll_conv_lstm_is_the_plain_step_by_step_unroll(channels):
     # a reset zeroes the state: the sample that restarts at step 3 forgets where it came from
     other = state.clone()
     other[0] += 1.0
-    out_other, _ = unroll_conv_lstm(conv_lstm.cells, x, other, starts)
+    out_other, _ = conv_lstm(x, other, starts)
     assert not th.allclose(out_other[:3, 0], out[:3, 0]) and th.allclose(out_other[3:, 0], out[3:, 0])
-
-
-def test_conv_lstm_module_unrolls_with_the_helper():
-    th.manual_seed(1)
-    conv_lstm = ConvLSTM(2, (3, 3))
-    x, state, starts = th.randn(4, 2, 2, 3, 3), th.randn(2, *conv_lstm.state_shape(3, 3)), th.zeros(4, 2)
-    out, final = conv_lstm(x, state, starts)
-    ref_out, ref_final = _plain_unroll(conv_lstm, x, state, starts)
-    assert th.allclose(out, ref_out, atol=TOL) and th.allclose(final, ref_final, atol=TOL)
 
 
 def test_per_cell_linear_is_the_linear_over_each_cells_channels():

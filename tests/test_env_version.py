@@ -13,7 +13,7 @@ import gymnasium
 import pytest
 
 import sb3_mets
-from sb3_mets.common.provenance import env_version_problem
+from sb3_mets.common.records.provenance import env_version_problem
 from sb3_mets.envs import build_vec_env
 from sb3_mets.envs.registration import ENV_ID, EnvVersionError, env_module
 

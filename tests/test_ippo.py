@@ -238,7 +238,7 @@ def test_lstm_over_sequences_is_sb3_contribs_pass():
     import torch as th
     from sb3_contrib.common.recurrent.policies import RecurrentActorCriticPolicy
 
-    from sb3_mets.common.speedups import lstm_over_sequences
+    from sb3_mets.ippo import lstm_over_sequences
 
     th.manual_seed(0)
     lstm = th.nn.LSTM(12, 8)

@@ -11,8 +11,8 @@ from gymnasium import spaces
 from stable_baselines3.common.callbacks import CallbackList
 
 from sb3_mets.algos import ALGO_ENV_KWARGS, BASELINES
-from sb3_mets.common.buffers import ChunkedDictRolloutBuffer
-from sb3_mets.common.team_state import team_state
+from sb3_mets.common.buffers.rollout import ChunkedDictRolloutBuffer
+from sb3_mets.common.nets.team_state import team_state
 from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import MAPPO
 from sb3_mets.mappo.mappo import actor_loss, approx_kl, critic_loss

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import torch as th
 
-from sb3_mets.common.lsfv_conv import LSFVConvActorNet, lsfv_window
+from sb3_mets.common.nets.lsfv_conv import LSFVConvActorNet, lsfv_window
 from sb3_mets.envs import build_vec_env, mets_v1
 from sb3_mets.mappo import ETSMAPPO, ETSMAPPOConv
 from sb3_mets.mappo.policies import MAPPOPolicy

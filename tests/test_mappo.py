@@ -10,10 +10,10 @@ import pytest
 import torch as th
 from gymnasium import spaces
 
-from sb3_mets.common.conv_lstm import ConvLSTM
-from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
-from sb3_mets.common.noisy import NoisyLinear
-from sb3_mets.common.value_norm import ValueNorm
+from sb3_mets.common.nets.conv_lstm import ConvLSTM
+from sb3_mets.common.nets.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.nets.noisy import NoisyLinear
+from sb3_mets.common.nets.value_norm import ValueNorm
 from sb3_mets.envs import build_vec_env
 from sb3_mets.mappo import ETSMAPPO, GCLAMAPPO, MAPPO, MAPPO_VARIANTS, STEEMAPPO
 
@@ -109,7 +109,7 @@ def test_sample_categorical_is_the_action_distributions_draw():
     the log-probabilities of the distribution."""
     from stable_baselines3.common.distributions import CategoricalDistribution
 
-    from sb3_mets.common.speedups import sample_categorical
+    from sb3_mets.mappo.policies import sample_categorical
 
     logits = th.randn(24, 9, generator=th.Generator().manual_seed(1)) * 3
     logits[0] = th.tensor([-1e9, -1e9, 0.0, -1e9, -1e9, -1e9, -1e9, -1e9, -1e9])  # a certain move

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import pytest
 
-from sb3_mets.common.io import append_json, atomic_open, read_json_list, write_json
+from sb3_mets.common.records.io import append_json, atomic_open, read_json_list, write_json
 
 TINY_MAPPO = ["-params", "n_envs:2", "n_steps:50", "batch_size:300", "n_epochs:1"]
 TINY_QMIX = ["-params", "n_envs:2", "learning_starts:300", "buffer_size:2000", "batch_size:32"]
@@ -211,7 +211,7 @@ def test_an_unwritable_log_folder_stops_before_training(run_cli, tmp_path):
 
 def test_a_full_disk_is_a_clear_error(tmp_path, monkeypatch):
     from sb3_mets import train
-    from sb3_mets.common.mets_model import METSModelMixin
+    from sb3_mets.common.learners.mets_model import METSModelMixin
 
     def full(self, path, exclude=None, include=None):
         raise OSError(errno.ENOSPC, "No space left on device", str(path))

@@ -16,7 +16,7 @@ def models(tmp_path_factory):
     plain PPO zip with no records."""
     from stable_baselines3 import PPO
 
-    from sb3_mets.common.provenance import record_origin
+    from sb3_mets.common.records.provenance import record_origin
     from sb3_mets.mappo import ETSMAPPO, MAPPO
 
     folder = tmp_path_factory.mktemp("models")
@@ -30,7 +30,7 @@ def models(tmp_path_factory):
 
 
 def test_a_zip_says_what_made_it(models):
-    from sb3_mets.common.provenance import saved_data
+    from sb3_mets.common.records.provenance import saved_data
 
     assert saved_data(models / "ets.zip")["sb3_mets_algo"] == "ets_mappo"
     data = saved_data(models / "ippo.zip")
@@ -43,7 +43,7 @@ def test_a_zip_says_what_made_it(models):
 )
 def test_load_as_another_algorithm_is_refused(models, cls, zip_name, made):
     import sb3_mets
-    from sb3_mets.common.provenance import WrongModelError
+    from sb3_mets.common.records.provenance import WrongModelError
 
     asked = {"ETSMAPPO": "ets_mappo", "MAPPO": "mappo"}[cls]
     with pytest.raises(WrongModelError) as info:

@@ -79,7 +79,7 @@ class ObservationLayout:
 @dataclass(frozen=True)
 class StateLayout:
     """The planes of a state image (N_x × N_y each), in order: the agent-specific image (:data:`STATE_PLANES`)
-    or the team's (:data:`TEAM_PLANES`, see :func:`sb3_mets.common.team_state.team_state`) of
+    or the team's (:data:`TEAM_PLANES`, see :func:`sb3_mets.common.nets.team_state.team_state`) of
     docs/environment.md, "Observation and state". Every plane lies in [0, 1]."""
 
     planes: tuple[str, ...]

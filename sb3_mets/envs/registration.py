@@ -18,7 +18,7 @@ from gymnasium.error import DeprecatedEnv
 
 __all__ = ["ENV_ID", "ENV_IDS", "RETIRED_ENV_IDS", "EnvVersionError", "env_id_problem", "make", "env_module", "register_envs"]
 
-#: the present env id (saved models record it, :mod:`sb3_mets.common.provenance`)
+#: the present env id (saved models record it, :mod:`sb3_mets.common.records.provenance`)
 ENV_ID = "METS-v1"
 ENV_IDS = {ENV_ID: "sb3_mets.envs.mets_v1"}
 #: ids whose rules no longer hold, and their successors

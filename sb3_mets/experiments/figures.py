@@ -88,7 +88,7 @@ def _legend(fig, axes, max_cols: int, order=(), **kwargs):
 
 
 def _save(fig, path: str) -> str:
-    from sb3_mets.common.io import atomic_open
+    from sb3_mets.common.records.io import atomic_open
 
     with atomic_open(path, "wb") as f:
         fig.savefig(f, format="png", dpi=fig.dpi, bbox_inches="tight", pad_inches=0.08)

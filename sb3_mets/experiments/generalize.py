@@ -62,7 +62,7 @@ def _scenario(cell: str) -> tuple[tuple[str, Any], ...]:
 
 def _can_fly(job: TrainJob, cell: str) -> bool:
     """Whether ``job``'s model can act in ``cell``: its observation keeps its shape there."""
-    from sb3_mets.common.provenance import saved_data, scenario_mismatch
+    from sb3_mets.common.records.provenance import saved_data, scenario_mismatch
 
     config = saved_data(job.model_path).get("env_config") or {}
     return scenario_mismatch(config, {**config, **dict(_scenario(cell))}) is None
@@ -162,7 +162,7 @@ def _decision_times(out: str, model_path: str, calls: int, report) -> list[dict[
     timed on that one model: per UAV, its ``predict``, the exported actor's (with onnxruntime) and the ego
     observation; cached in ``out/generalize_decision_times.json``."""
     from sb3_mets.benchmarks.measure import FIG11_CASES, bench_ego_latency
-    from sb3_mets.common.provenance import saved_data
+    from sb3_mets.common.records.provenance import saved_data
     from sb3_mets.envs.scenarios import ScenarioRanges
     from sb3_mets.experiments.paper import decision_times
 
@@ -249,7 +249,7 @@ def _heat_map(results, learners, path: str) -> str:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from sb3_mets.common.io import atomic_open
+    from sb3_mets.common.records.io import atomic_open
 
     cells = list(GRID)
     diff = np.full((len(learners), len(cells)), np.nan)

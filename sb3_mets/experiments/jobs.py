@@ -17,7 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
-from sb3_mets.common.io import append_json, write_json
+from sb3_mets.common.records.io import append_json, write_json
 from sb3_mets.runs.threads import TORCH_THREADS
 
 __all__ = ["TrainJob", "EvalJob", "Interrupted", "run_local", "run_ray", "run_jobs"]

@@ -21,7 +21,7 @@ from collections.abc import Callable
 from typing import Any
 
 from sb3_mets.cli import CLIError
-from sb3_mets.common.io import append_json, read_json_list, write_json, write_text
+from sb3_mets.common.records.io import append_json, read_json_list, write_json, write_text
 from sb3_mets.envs import METSConfig
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
 from sb3_mets.experiments.jobs import TrainJob, run_jobs

@@ -148,7 +148,7 @@ def _generalization(ev: Evaluations, order: list[str], planners: list[str]) -> l
 def _ablation(ev: Evaluations, ablation: list[str]) -> list[Table]:
     """Table 5 (which parts each ablation row has) and Table 6 (their results), seed 1 and over the seeds."""
     from sb3_mets.algos import ALGOS
-    from sb3_mets.common.extractors import STEEExtractor
+    from sb3_mets.common.nets.extractors import STEEExtractor
 
     t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
     for a in ablation:

@@ -294,7 +294,7 @@ def paper_reliable(
     """The protocol's reliable statistics of Table 2's rows (``learners``, then ``planners``): the table
     ``table2_rliable`` (for the caller to write) and the performance profiles, written to
     ``out/figures/performance_profile.png``; nothing where no row has an evaluation."""
-    from sb3_mets.common.io import atomic_open
+    from sb3_mets.common.records.io import atomic_open
 
     scores = score_matrices(ev, learners, planners, metric)
     if not scores:

@@ -7,7 +7,7 @@ import os
 from typing import Any
 
 from sb3_mets.algos import LABELS
-from sb3_mets.common.io import write_csv, write_text
+from sb3_mets.common.records.io import write_csv, write_text
 from sb3_mets.runs.evaluation.stats import mean_ci
 
 __all__ = ["Table", "TABLE2_METRICS", "TABLE4_METRICS", "LABELS"]

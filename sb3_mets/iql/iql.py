@@ -14,8 +14,8 @@ from typing import Any, ClassVar
 import torch as th
 from torch.nn import functional as F
 
-from sb3_mets.common.joint_buffer import JointSamples
-from sb3_mets.common.joint_off_policy import JointOffPolicyAlgorithm
+from sb3_mets.common.buffers.joint import JointSamples
+from sb3_mets.common.learners.joint_off_policy import JointOffPolicyAlgorithm
 from sb3_mets.iql.policies import AgentQPolicy
 
 __all__ = ["IQL"]

@@ -10,8 +10,8 @@ from gymnasium import spaces
 from stable_baselines3.common.type_aliases import Schedule
 from stable_baselines3.common.utils import polyak_update
 
-from sb3_mets.common.mlp import mlp
-from sb3_mets.common.policies import SharedAgentPolicy, obs_part
+from sb3_mets.common.learners.policies import SharedAgentPolicy, obs_part
+from sb3_mets.common.nets.mlp import mlp
 
 __all__ = ["AgentQPolicy"]
 

@@ -23,9 +23,9 @@ from typing import ClassVar
 import torch as th
 from torch.nn import functional as F
 
-from sb3_mets.common.joint_buffer import JointSamples
-from sb3_mets.common.joint_off_policy import JointOffPolicyAlgorithm
-from sb3_mets.common.team_state import team_state
+from sb3_mets.common.buffers.joint import JointSamples
+from sb3_mets.common.learners.joint_off_policy import JointOffPolicyAlgorithm
+from sb3_mets.common.nets.team_state import team_state
 from sb3_mets.maddpg.policies import MADDPGPolicy, gumbel_softmax_actions
 
 __all__ = ["MADDPG", "MATD3"]

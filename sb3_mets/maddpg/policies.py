@@ -12,9 +12,9 @@ from stable_baselines3.common.utils import polyak_update
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_mets.common.mlp import StateEncoder, mlp
-from sb3_mets.common.policies import SharedAgentPolicy, obs_part
-from sb3_mets.common.team_state import team_state, team_state_shape
+from sb3_mets.common.learners.policies import SharedAgentPolicy, obs_part
+from sb3_mets.common.nets.mlp import StateEncoder, mlp
+from sb3_mets.common.nets.team_state import team_state, team_state_shape
 
 __all__ = ["CentralCritic", "MADDPGPolicy", "gumbel_softmax_actions"]
 

@@ -21,7 +21,7 @@ import numpy as np
 import torch as th
 from torch.nn import functional as F
 
-from sb3_mets.common.policies import obs_part
+from sb3_mets.common.learners.policies import obs_part
 from sb3_mets.heuristics.greedy_entropy import GreedyEntropy
 
 __all__ = ["planner_actions", "dagger", "planned_moves", "smoothed_cross_entropy"]

@@ -31,10 +31,10 @@ from stable_baselines3.common.utils import FloatSchedule, explained_variance, ob
 from stable_baselines3.common.vec_env import VecEnv
 from torch.nn import functional as F
 
-from sb3_mets.common.buffers import ChunkedDictRolloutBuffer, ChunkSamples
-from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
-from sb3_mets.common.lsfv_conv import lsfv_window
-from sb3_mets.common.mets_model import METSModelMixin
+from sb3_mets.common.buffers.rollout import ChunkedDictRolloutBuffer, ChunkSamples
+from sb3_mets.common.learners.mets_model import METSModelMixin
+from sb3_mets.common.nets.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.nets.lsfv_conv import lsfv_window
 from sb3_mets.envs.ego import EgoLayout
 from sb3_mets.mappo.imitation import dagger, planned_moves, smoothed_cross_entropy
 from sb3_mets.mappo.policies import MAPPOPolicy
@@ -625,7 +625,7 @@ class ETSMAPPOMasked(ETSMAPPO):
 
 class ETSMAPPOConv(ETSMAPPO):
     """``ets_mappo_conv``: ETS-MAPPO whose actor also reads convolutional features of its LSFV window
-    (:class:`~sb3_mets.common.lsfv_conv.LSFVConvActorNet`, 8 channels). Ours, beside the paper's rows: the
+    (:class:`~sb3_mets.common.nets.lsfv_conv.LSFVConvActorNet`, 8 channels). Ours, beside the paper's rows: the
     observation is the same, only the actor's network differs."""
 
     algo_name = "ets_mappo_conv"

@@ -14,16 +14,15 @@ from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
-from sb3_mets.common.extractors import StateMLPExtractor, STEEExtractor
-from sb3_mets.common.lsfv_conv import LSFVConvActorNet
-from sb3_mets.common.mlp import mlp
-from sb3_mets.common.noisy import reset_noise
-from sb3_mets.common.policies import ObsActorMixin, obs_part
-from sb3_mets.common.speedups import sample_categorical
-from sb3_mets.common.team_state import team_state, team_state_shape
-from sb3_mets.common.value_norm import ValueNorm
+from sb3_mets.common.learners.policies import ObsActorMixin, obs_part
+from sb3_mets.common.nets.extractors import StateMLPExtractor, STEEExtractor
+from sb3_mets.common.nets.lsfv_conv import LSFVConvActorNet
+from sb3_mets.common.nets.mlp import mlp
+from sb3_mets.common.nets.noisy import reset_noise
+from sb3_mets.common.nets.team_state import team_state, team_state_shape
+from sb3_mets.common.nets.value_norm import ValueNorm
 
-__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "mask_logits"]
+__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "mask_logits", "sample_categorical"]
 
 #: critic extractors by name, for YAML files: ``policy_kwargs: "dict(critic_extractor_class='stee')"``
 CRITIC_EXTRACTORS = {"mlp": StateMLPExtractor, "stee": STEEExtractor}
@@ -38,6 +37,22 @@ def mask_logits(logits: th.Tensor, action_masks: th.Tensor | None) -> th.Tensor:
     return logits.masked_fill(~action_masks.bool(), -1e8)
 
 
+def sample_categorical(logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
+    """One draw per row of the logits (N, K), and its log-probability: the draw of SB3's
+    ``CategoricalDistribution`` (``proba_distribution(logits).get_actions()``) from the same random numbers,
+    leaving the generator in the same state, and its ``log_prob`` up to rounding.
+
+    Why: at rollout batch sizes (24 observations per VecEnv step) building and validating the
+    ``torch.distributions.Categorical`` object costs more than the 64-64 actor itself. The draw is what
+    ``torch.multinomial(probs, 1)`` computes on the CPU for one sample (the probabilities divided by
+    exponential draws, then the argmax; ``tests/test_mappo.py`` checks the equality).
+    """
+    log_probs = th.log_softmax(logits, dim=-1)
+    probs = log_probs.exp()
+    actions = (probs / th.empty_like(probs).exponential_()).argmax(dim=-1)
+    return actions, log_probs.gather(-1, actions.unsqueeze(-1)).squeeze(-1)
+
+
 class MAPPOPolicy(ObsActorMixin, BasePolicy):
     """Actor on ``obs["obs"]``, critic on ``obs["state"]``, each with its own Adam optimizer.
 
@@ -49,7 +64,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
     :param activation_fn: hidden activation (official MAPPO: ReLU)
     :param critic_extractor_class: features extractor over the state (``StateMLPExtractor`` for MAPPO,
         ``STEEExtractor`` for STEE-/ETS-MAPPO); a recurrent one carries its state (see
-        :mod:`sb3_mets.common.extractors`)
+        :mod:`sb3_mets.common.nets.extractors`)
     :param critic_extractor_kwargs: its keyword arguments
     :param team_critic: one critic per env copy on the team's state: the agent-specific planes "this UAV" and
         "the other UAVs" are merged into one "UAVs" plane, so the UAVs of a copy (which share the reward of
@@ -117,7 +132,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
             if self.lsfv_window is None:
                 raise ValueError(
                     f"lsfv_conv_channels={self.lsfv_conv_channels} needs lsfv_window=(start, side), the LSFV's place in "
-                    "the observation (sb3_mets.common.lsfv_conv.lsfv_window(config)); the MAPPO learners fill it in."
+                    "the observation (sb3_mets.common.nets.lsfv_conv.lsfv_window(config)); the MAPPO learners fill it in."
                 )
             self.actor_norm = nn.Identity()
             self.actor_net = LSFVConvActorNet(
@@ -211,7 +226,7 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         self, obs: dict[str, th.Tensor], deterministic: bool = False, action_masks: th.Tensor | None = None
     ) -> tuple[th.Tensor, th.Tensor]:
         """Actions and their log-probabilities (the critic runs separately, with its state), over the moves
-        ``action_masks`` allows when given; drawn by :func:`~sb3_mets.common.speedups.sample_categorical`, the
+        ``action_masks`` allows when given; drawn by :func:`sample_categorical`, the
         action distribution's draw at less cost."""
         logits = self.action_logits(obs["obs"], action_masks)
         if not deterministic:

@@ -8,8 +8,8 @@ import torch as th
 from torch import nn
 from torch.nn import functional as F
 
-from sb3_mets.common.mlp import StateEncoder
-from sb3_mets.common.team_state import team_state, team_state_shape
+from sb3_mets.common.nets.mlp import StateEncoder
+from sb3_mets.common.nets.team_state import team_state, team_state_shape
 from sb3_mets.iql.policies import AgentQPolicy
 
 __all__ = ["QMixer", "QMIXPolicy"]

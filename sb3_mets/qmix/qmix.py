@@ -16,8 +16,8 @@ from typing import ClassVar
 import torch as th
 from torch.nn import functional as F
 
-from sb3_mets.common.joint_buffer import JointSamples
-from sb3_mets.common.joint_off_policy import JointOffPolicyAlgorithm
+from sb3_mets.common.buffers.joint import JointSamples
+from sb3_mets.common.learners.joint_off_policy import JointOffPolicyAlgorithm
 from sb3_mets.qmix.policies import QMIXPolicy
 
 __all__ = ["QMIX"]

@@ -21,7 +21,7 @@ def export_actor(model: Any, out: str, algo: str, env_kwargs: dict[str, Any]) ->
     :meth:`sb3_mets.deploy.OnnxActor.make_env` builds; ``scenario_ranges``: what an ego model trained over."""
     import torch as th
 
-    from sb3_mets.common.io import atomic_open, write_json
+    from sb3_mets.common.records.io import atomic_open, write_json
     from sb3_mets.deploy import LAYOUT_FORMAT
     from sb3_mets.envs import METSConfig
     from sb3_mets.envs.core import ACTION_DELTAS, ACTION_NAMES

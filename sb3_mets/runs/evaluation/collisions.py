@@ -95,7 +95,7 @@ def move_probabilities(policy: Any, observation: Any) -> np.ndarray | None:
     planners, the Q-learners' arg max, a recurrent actor, whose distribution also depends on its state)."""
     import torch as th
 
-    from sb3_mets.common.policies import obs_part
+    from sb3_mets.common.learners.policies import obs_part
 
     inner = getattr(policy, "policy", None)
     with th.no_grad():

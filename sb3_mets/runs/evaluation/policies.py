@@ -1,4 +1,4 @@
-"""Load a policy by algorithm name: a saved model (checked by :func:`~sb3_mets.common.provenance.check_model`,
+"""Load a policy by algorithm name: a saved model (checked by :func:`~sb3_mets.common.records.provenance.check_model`,
 with its run's scenario) or a planner."""
 
 from __future__ import annotations
@@ -8,7 +8,7 @@ import zipfile
 from typing import Any
 
 from sb3_mets.algos import ALGOS, PLANNERS, env_needs
-from sb3_mets.common.provenance import WrongModelError, check_model, scenario_mismatch
+from sb3_mets.common.records.provenance import WrongModelError, check_model, scenario_mismatch
 from sb3_mets.envs import EnvVersionError, METSConfig
 from sb3_mets.envs.scenarios import ScenarioRanges
 from sb3_mets.runs.errors import RunError

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.common.io import write_csv, write_json
+from sb3_mets.common.records.io import write_csv, write_json
 from sb3_mets.envs.core import METRIC_KEYS
 
 __all__ = ["mean_ci", "summary_rows", "summarize", "report_lines", "write_evaluation", "SUMMARY_FIELDS"]

@@ -69,7 +69,7 @@ class METSEvalCallback(EvalCallback):
         self._start_timesteps = 0
 
     def _save_evaluations(self) -> None:
-        from sb3_mets.common.io import atomic_open
+        from sb3_mets.common.records.io import atomic_open
 
         path = self.log_path if self.log_path.endswith(".npz") else self.log_path + ".npz"
         with atomic_open(path, "wb") as f:  # a crash mid-write keeps the previous file

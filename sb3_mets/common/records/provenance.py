@@ -88,7 +88,8 @@ def check_model(path, algo: str | None, fix: str, require_record: bool = False) 
     if require_record and data and not data.get("env_config"):
         raise WrongModelError(
             f"{path} records no METS env id or scenario, so its env version is unknown; allowed: a model saved by "
-            "sb3_mets.train, or one given its records by sb3_mets.common.provenance.record_origin(model, algo) before saving."
+            "sb3_mets.train, or one given its records by sb3_mets.common.records.provenance.record_origin(model, algo) "
+            "before saving."
         )
     return data
 

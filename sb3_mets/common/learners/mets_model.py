@@ -1,5 +1,5 @@
 """The base every sb3_mets learner shares: its registered name, the env values it reads, the METS version and
-scenario its model records (:mod:`sb3_mets.common.provenance`), and the team size."""
+scenario its model records (:mod:`sb3_mets.common.records.provenance`), and the team size."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import os
 import pathlib
 from typing import Any, ClassVar
 
-from sb3_mets.common.io import atomic_open
-from sb3_mets.common.provenance import (
+from sb3_mets.common.records.io import atomic_open
+from sb3_mets.common.records.provenance import (
     WrongModelError,
     check_model,
     mets_config_of,

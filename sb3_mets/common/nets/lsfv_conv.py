@@ -13,7 +13,7 @@ from __future__ import annotations
 import torch as th
 from torch import nn
 
-from sb3_mets.common.mlp import mlp
+from sb3_mets.common.nets.mlp import mlp
 from sb3_mets.envs.layout import ObservationLayout
 
 __all__ = ["LSFVConvActorNet", "lsfv_window"]

@@ -3,7 +3,7 @@
 SB3 collects the rollouts (``collect_rollouts``: steps, callbacks, terminal observations, logging); what
 is multi-agent lives here:
 
-- the replay stores joint transitions (:class:`~sb3_mets.common.joint_buffer.JointReplayBuffer`): each env
+- the replay stores joint transitions (:class:`~sb3_mets.common.buffers.joint.JointReplayBuffer`): each env
   copy's UAVs (consecutive VecEnv slots) regrouped, the team reward, and the global state;
 - exploration is ε-greedy per UAV slot, with a linear annealing (SB3's DQN flips one coin for all slots at
   once, which would make the whole team random or greedy together); during ``learning_starts`` every
@@ -27,8 +27,8 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.type_aliases import GymEnv, Schedule
 from stable_baselines3.common.utils import LinearSchedule
 
-from sb3_mets.common.joint_buffer import JointReplayBuffer, JointSamples
-from sb3_mets.common.mets_model import METSModelMixin
+from sb3_mets.common.buffers.joint import JointReplayBuffer, JointSamples
+from sb3_mets.common.learners.mets_model import METSModelMixin
 
 __all__ = ["JointOffPolicyAlgorithm"]
 
@@ -176,7 +176,7 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
         if isinstance(path, (str, os.PathLike)):
             from stable_baselines3.common.save_util import save_to_pkl
 
-            from sb3_mets.common.io import atomic_open
+            from sb3_mets.common.records.io import atomic_open
 
             with atomic_open(path, "wb") as f:
                 save_to_pkl(f, self.replay_buffer, self.verbose)

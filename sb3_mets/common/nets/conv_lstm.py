@@ -9,13 +9,12 @@ from __future__ import annotations
 import torch as th
 from torch import nn
 
-from sb3_mets.common.speedups import unroll_conv_lstm
-
 __all__ = ["ConvLSTMCell", "ConvLSTM"]
 
 
 class ConvLSTMCell(nn.Module):
-    """One ConvLSTM layer: forget, input and output gates and the candidate memory, all convolutions.
+    """One ConvLSTM layer's weights: one convolution over [input, h] gives the input, forget and output gates and
+    the candidate memory, in that channel order (:meth:`ConvLSTM.forward` steps the layers).
 
     :param in_channels: channels of the input image
     :param hidden_channels: channels of h and c
@@ -31,12 +30,6 @@ class ConvLSTMCell(nn.Module):
         with th.no_grad():  # forget-gate bias 1: remember by default
             self.gates.bias.zero_()
             self.gates.bias[hidden_channels : 2 * hidden_channels].fill_(1.0)
-
-    def forward(self, x: th.Tensor, h: th.Tensor, c: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
-        i, f, o, g = self.gates(th.cat([x, h], dim=1)).chunk(4, dim=1)
-        c = th.sigmoid(f) * c + th.sigmoid(i) * th.tanh(g)
-        h = th.sigmoid(o) * th.tanh(c)
-        return h, c
 
 
 class ConvLSTM(nn.Module):
@@ -70,8 +63,35 @@ class ConvLSTM(nn.Module):
     def forward(self, x: th.Tensor, state: th.Tensor, episode_starts: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
         """Unroll over ``x`` of shape (T, N, C, H, W) from ``state`` (N, layers, 2, hidden, H, W).
 
-        ``episode_starts`` (T, N): where 1, the state is zeroed before that step (a new episode).
-        Returns the top layer's h at every step, (T, N, hidden, H, W), and the final state: the values of each
-        cell's ``forward`` step by step, unrolled by :func:`~sb3_mets.common.speedups.unroll_conv_lstm` at less cost.
+        ``episode_starts`` (T, N): where 1, the state is zeroed before that step (a new episode). Returns the top
+        layer's h at every step, (T, N, hidden, H, W), and the final state. Each step of each layer is the cell
+        of Shi et al.: i, f, o = σ(gates), g = tanh(gates), c' = f·c + i·g, h' = o·tanh(c').
+
+        Three savings of the per-operation cost, which dominates at these small images (the plain step-by-step
+        form, in tests/test_critic_speedups.py, gives the same values; docs/PERFORMANCE.md, "Training
+        throughput", what it saves):
+
+        - the steps of ``x`` taken with one ``unbind`` (indexing ``x[t]`` makes autograd write each step's
+          gradient into a zero-filled copy of the whole sequence: T such copies per backward pass);
+        - the gates i, f, o through one sigmoid (they are consecutive channels of the cell's one convolution);
+        - the state multiplied by the keep mask only at steps where an episode starts (elsewhere the mask is 1).
         """
-        return unroll_conv_lstm(self.cells, x, state, episode_starts)
+        hs = [state[:, k, 0] for k in range(self.n_layers)]
+        cs = [state[:, k, 1] for k in range(self.n_layers)]
+        starts = episode_starts.float()
+        outputs = []
+        for t, inp in enumerate(x.unbind(0)):
+            reset = bool(starts[t].any())
+            keep = (1.0 - starts[t]).view(-1, 1, 1, 1)
+            for k, cell in enumerate(self.cells):
+                n = cell.hidden_channels
+                h, c = (hs[k] * keep, cs[k] * keep) if reset else (hs[k], cs[k])
+                gates = cell.gates(th.cat([inp, h], dim=1))
+                ifo = th.sigmoid(gates[:, : 3 * n])  # i, f, o (ConvLSTMCell's order), then the candidate g
+                c = ifo[:, n : 2 * n] * c + ifo[:, :n] * th.tanh(gates[:, 3 * n :])
+                h = ifo[:, 2 * n :] * th.tanh(c)
+                hs[k], cs[k] = h, c
+                inp = h
+            outputs.append(inp)
+        final = th.stack([th.stack([h, c], dim=1) for h, c in zip(hs, cs)], dim=1)
+        return th.stack(outputs), final

@@ -25,5 +25,6 @@ class LearnerSpec:
 
     @classmethod
     def of(cls, algo: type) -> LearnerSpec:
-        """A learner of ours, from the class attributes it declares (:class:`~sb3_mets.common.mets_model.METSModelMixin`)."""
+        """A learner of ours, from the class attributes it declares
+        (:class:`~sb3_mets.common.learners.mets_model.METSModelMixin`)."""
         return cls(algo.algo_name, algo, dict(algo.env_reads), algo.label, algo.search_space)
