@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from sb3_mets.runs.folders.files import default_config_path, read_zoo_entry
+
 __all__ = ["FIG11_CASES", "machine_info", "bench_latency", "bench_ego_latency"]
 
 #: Fig. 11's cases, (UAVs, map side): 3–10 UAVs on the 20 × 20 map, and 3 UAVs on maps of side 30, 40 and 50
@@ -77,8 +79,8 @@ def bench_ego_latency(
     ``predict`` on one UAV's ego observation (the same size for every team and map), and the env's ego
     observation of the whole team divided by the UAVs (what grows with the map and the team).
 
-    :param model_path: a trained model to time (its scenario values, this team and map); None: a new one, saved
-        and loaded
+    :param model_path: a trained model to time (its scenario values, this team and map); None: a new one on the
+        zoo config's env values, saved and loaded
     :param onnx: time the model's actor exported to ONNX and run by :class:`~sb3_mets.deploy.OnnxActor` instead
     """
     import torch as th
@@ -87,8 +89,10 @@ def bench_ego_latency(
     from sb3_mets.mappo import EgoMAPPO
 
     scenario = {"n_uavs": n_uavs, "grid_size": (grid, grid)}
-    if model_path is None:
-        venv = build_vec_env(1, seed=0, obs_type="ego_dict", **scenario)
+    if model_path is None:  # the config's observation (with its team plan), on this team and map
+        config = read_zoo_entry(default_config_path("ego_mappo"), algo="ego_mappo").get("env_kwargs") or {}
+        config = {k: v for k, v in config.items() if k != "scenario_ranges"}
+        venv = build_vec_env(1, seed=0, **{**config, "obs_type": "ego_dict", **scenario})
         model_path = os.path.join(tmpdir, f"ego_{n_uavs}_{grid}.zip")
         EgoMAPPO("MAPPOPolicy", venv, n_steps=10, seed=0).save(model_path)
         venv.close()
