@@ -154,3 +154,17 @@ def test_a_lone_uav_sees_no_teammate_and_a_full_map_at_scale_one():
 def test_bad_ego_values_are_refused(key, value, allowed):
     with pytest.raises(ValueError, match=f"{key}=.* is invalid; allowed: {allowed}"):
         METSConfig(obs_type="ego", **{key: value})
+
+
+def test_the_agent_specific_state_is_the_team_map_then_the_uavs_own_observation():
+    env = mets_v1.parallel_env(obs_type="ego_dict", ego_agent_state=True, n_uavs=4, grid_size=(25, 25))
+    obs, _ = env.reset(seed=3)
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        obs, *_ = env.step({a: int(rng.integers(9)) for a in env.agents})
+    layout = EgoLayout.of(env.config)
+    assert env.observation_space(env.agents[0])["state"].shape == (layout.team_size + layout.size,)
+    for agent in env.agents:
+        state = obs[agent]["state"]
+        np.testing.assert_allclose(state[: layout.team_size], team_reference(env), atol=1e-6)
+        np.testing.assert_array_equal(state[layout.team_size :], obs[agent]["obs"])

@@ -68,6 +68,7 @@ class METSConfig:
     ego_canvas: int = 11
     ego_scales: tuple[int, ...] = (1, 3, 9)
     ego_plan: bool = False
+    ego_agent_state: bool = False
     scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
@@ -192,7 +193,7 @@ class METSConfig:
         for key in ("r_first", "r_again", "r_collision"):
             if not _is_real(getattr(self, key)):
                 self._fail(key, "a number")
-        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise", "ego_plan"):
+        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise", "ego_plan", "ego_agent_state"):
             if not isinstance(getattr(self, key), bool):
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:

@@ -315,7 +315,7 @@ class METSCore:
         """Every UAV's observation as ``obs_type`` says, (n_copies, n_uavs, ...): the flat one
         (:meth:`observations`), with the agent-specific state images (``"dict"``), the ego observation
         (``"ego"``), or it with the team's map (``"ego_dict"``: ``state`` = :func:`~sb3_mets.envs.ego.team_map`, the
-        same for every UAV of a copy)."""
+        same for every UAV of a copy, then with ``ego_agent_state`` the UAV's own ego observation)."""
         kind = self.config.obs_type
         if kind == "flat":
             return self.observations()
@@ -325,8 +325,10 @@ class METSCore:
         ego = ego_observations(self, self.ego_layout, table)
         if kind == "ego":
             return ego
-        team = team_map(self, self.ego_layout, table)
-        return {"obs": ego, "state": np.broadcast_to(team[:, None, :], (*ego.shape[:2], team.shape[1]))}
+        team = np.broadcast_to(team_map(self, self.ego_layout, table)[:, None, :], (*ego.shape[:2], self.ego_layout.team_size))
+        if self.ego_layout.agent_state:  # agent-specific: each UAV's critic input also holds what it sees
+            return {"obs": ego, "state": np.concatenate([team, ego], axis=2)}
+        return {"obs": ego, "state": team}
 
     def _fill_map_planes(self, out: np.ndarray, layout: StateLayout) -> None:
         """The planes every UAV shares (belief, entropy, known obstacles, scanned, time left, [true targets])

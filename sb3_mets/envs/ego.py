@@ -46,10 +46,13 @@ class EgoLayout:
     canvas: int
     scales: tuple[int, ...]
     plan: bool = False
+    #: ``"ego_dict"``'s state: the team map, then (``ego_agent_state``) the UAV's own ego observation
+    agent_state: bool = False
 
     @classmethod
     def of(cls, config) -> EgoLayout:
-        return cls(int(config.ego_canvas), tuple(int(s) for s in config.ego_scales), bool(config.ego_plan))
+        scales = tuple(int(s) for s in config.ego_scales)
+        return cls(int(config.ego_canvas), scales, bool(config.ego_plan), bool(config.ego_agent_state))
 
     @property
     def plane_shape(self) -> tuple[int, int, int]:
@@ -65,6 +68,11 @@ class EgoLayout:
     def team_size(self) -> int:
         """Length of the team map (:func:`team_map`): its planes, then the scalars but the rank."""
         return len(TEAM_PLANES) * self.canvas * self.canvas + len(SCALARS) - 1
+
+    @property
+    def state_size(self) -> int:
+        """Length of ``"ego_dict"``'s state: the team map, and with ``agent_state`` the UAV's ego observation."""
+        return self.team_size + self.agent_state * self.size
 
     def slices(self) -> dict[str, slice]:
         n = int(np.prod(self.plane_shape))

@@ -31,7 +31,7 @@ def observation_space_for(config: METSConfig) -> spaces.Space:
         ego = spaces.Box(low=0.0, high=1.0, shape=(config.ego_size,), dtype=np.float32)
         if config.obs_type == "ego":
             return ego
-        team = spaces.Box(low=0.0, high=1.0, shape=(EgoLayout.of(config).team_size,), dtype=np.float32)
+        team = spaces.Box(low=0.0, high=1.0, shape=(EgoLayout.of(config).state_size,), dtype=np.float32)
         return spaces.Dict({"obs": ego, "state": team})
     flat = spaces.Box(low=-1.0, high=1.0, shape=(config.obs_size,), dtype=np.float32)
     if config.obs_type == "flat":
