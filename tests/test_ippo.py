@@ -99,8 +99,8 @@ def test_export(run, capsys):
 
 
 def test_experiments_train_and_evaluate_them(tmp_path):
+    from sb3_mets.algos import LABELS
     from sb3_mets.experiments.jobs import EvalJob, TrainJob
-    from sb3_mets.experiments.tables import LABELS
 
     params = ("n_envs:2", "n_steps:50", "batch_size:150", "n_epochs:1")
     job = TrainJob("ippo_masked", 1, 300, str(tmp_path), eval_freq=300, eval_episodes=1, params=params)

@@ -18,7 +18,7 @@ import numpy as np
 from sb3_mets.cli import CLIError
 from sb3_mets.envs.scenarios import scaled_scenario
 from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
-from sb3_mets.experiments.tables import LABELS, Table, seed_cells
+from sb3_mets.experiments.tables import Table, label, seed_cells
 
 __all__ = ["GRID", "GRID_METRICS", "run_generalize"]
 
@@ -207,7 +207,7 @@ def _metric_table(results, rows, learners, metric: str, title: str) -> Table:
                     cells[cell] = seed_cells(evals)[metric]
             elif (algo, None, cell) in results:
                 cells[cell] = (results[(algo, None, cell)]["summary"][metric]["mean"], None)
-        table.add([LABELS.get(algo, algo)], cells)
+        table.add([label(algo)], cells)
     return table
 
 
@@ -218,7 +218,7 @@ def _improvement_table(results, learners, planners, seeds) -> Table:
 
     table = Table(
         "generalize_improvement",
-        f"Generalization: P(improvement) over {LABELS[PLANNER]} per cell and over the grid (rliable, 95% CI)",
+        f"Generalization: P(improvement) over {label(PLANNER)} per cell and over the grid (rliable, 95% CI)",
         ["Algorithms"],
         {**{cell: cell for cell in GRID}, "grid": "whole grid"},
         intervals=True,
@@ -237,7 +237,7 @@ def _improvement_table(results, learners, planners, seeds) -> Table:
         if flown:
             pairs["grid"] = [np.concatenate([pairs[c][i] for c in flown], axis=1) for i in (0, 1)]
         points, intervals = get_interval_estimates(pairs, probability_of_improvement)
-        table.add([LABELS.get(algo, algo)], {k: (float(points[k]), tuple(intervals[k])) for k in points})
+        table.add([label(algo)], {k: (float(points[k]), tuple(intervals[k])) for k in points})
     return table
 
 
@@ -268,8 +268,8 @@ def _heat_map(results, learners, path: str) -> str:
         text = "—" if np.isnan(value) else f"{value:+.1f}"
         ax.text(k, i, text, ha="center", va="center", fontsize=8, color="white" if dark else "black")
     ax.set_xticks(range(len(cells)), cells, rotation=35, ha="right")
-    ax.set_yticks(range(len(learners)), [LABELS.get(a, a) for a in learners])
-    ax.set_title(f"Reward minus {LABELS[PLANNER]}'s, per cell (mean over seeds; — : cannot fly)")
+    ax.set_yticks(range(len(learners)), [label(a) for a in learners])
+    ax.set_title(f"Reward minus {label(PLANNER)}'s, per cell (mean over seeds; — : cannot fly)")
     fig.colorbar(image, ax=ax, label="reward difference")
     fig.tight_layout()
     os.makedirs(os.path.dirname(path), exist_ok=True)

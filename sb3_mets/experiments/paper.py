@@ -26,7 +26,7 @@ from sb3_mets.envs import METSConfig
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
 from sb3_mets.experiments.jobs import TrainJob, run_jobs
 from sb3_mets.experiments.paper_tables import Evaluations, paper_tables
-from sb3_mets.experiments.tables import LABELS, Table
+from sb3_mets.experiments.tables import Table, label, labels
 
 __all__ = ["PAPER_ALGOS", "ABLATION_ALGOS", "DEFAULT_ALGOS", "run_paper"]
 
@@ -216,7 +216,7 @@ def _training_times(order: list[str], done: dict[str, list[TrainJob]], budget: i
             with open(os.path.join(job.run_dir, "done.json")) as f:
                 seconds = float(json.load(f)["seconds"])
             total += seconds
-            table.add([LABELS[a], job.seed], {"minutes": (seconds / 60, None), "agent_steps_per_s": (budget / seconds, None)})
+            table.add([label(a), job.seed], {"minutes": (seconds / 60, None), "agent_steps_per_s": (budget / seconds, None)})
     table.add(["all trainings", "—"], {"minutes": (total / 60, None)})
     if runs:
         table.add(["the protocol's wall time", "—"], {"minutes": (_wall_seconds(runs) / 60, None)})
@@ -246,9 +246,11 @@ def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, 
     figs = []
     try:
         figs.append(
-            plot_curves(runs, {"episode_reward": "average reward"}, env_steps, os.path.join(folder, "fig8_reward.png"), LABELS)
+            plot_curves(
+                runs, {"episode_reward": "average reward"}, env_steps, os.path.join(folder, "fig8_reward.png"), labels()
+            )
         )
-        figs.append(plot_curves(runs, FIG9_METRICS, env_steps, os.path.join(folder, "fig9_metrics.png"), LABELS))
+        figs.append(plot_curves(runs, FIG9_METRICS, env_steps, os.path.join(folder, "fig9_metrics.png"), labels()))
         ablation = {a: runs[a] for a in abl}
         figs.append(
             plot_curves(
@@ -256,14 +258,14 @@ def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, 
                 {"episode_reward": "average reward (ablation)"},
                 env_steps,
                 os.path.join(folder, "fig12_ablation_reward.png"),
-                LABELS,
+                labels(),
             )
         )
         shown = "ets_mappo" if "ets_mappo" in order else (order[0] if order else None)
         job = ev.first(shown) if shown is not None else None
         if job is not None:
             policy, env_kwargs = load_policy(shown, job.model_path, {})
-            title = f"{LABELS[shown]}, seed-{ev.seeds[0]} model, episode seed {ev.eval_seed}"
+            title = f"{label(shown)}, seed-{ev.seeds[0]} model, episode seed {ev.eval_seed}"
             path = os.path.join(folder, "fig10_snapshots.png")
             figs.append(plot_snapshots(policy, env_kwargs, ev.eval_seed, path, title=title))
         figs.append(

@@ -14,7 +14,7 @@ from typing import Any
 
 from sb3_mets.experiments.jobs import EvalJob, TrainJob
 from sb3_mets.experiments.paper_values import PAPER_TABLE2, PAPER_TABLE3, PAPER_TABLE4, PAPER_TABLE6
-from sb3_mets.experiments.tables import LABELS, TABLE2_METRICS, TABLE4_METRICS, Table, episode_cells, seed_cells
+from sb3_mets.experiments.tables import TABLE2_METRICS, TABLE4_METRICS, Table, episode_cells, label, seed_cells
 
 __all__ = ["Evaluations", "paper_tables", "MAX_STEPS", "N_TARGETS"]
 
@@ -96,13 +96,13 @@ def _table2(ev: Evaluations, order: list[str], planners: list[str]) -> list[Tabl
         TABLE2_METRICS,
     )
     for a in order:
-        t2.add([LABELS[a]], episode_cells(ev.of(a, ev.first(a))))
+        t2.add([label(a)], episode_cells(ev.of(a, ev.first(a))))
         evaluations = ev.per_seed(a)
-        over.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
+        over.add([label(a), len(evaluations)], seed_cells(evaluations))
         for e in evaluations:
-            by_seed.add([LABELS[a], e["train_seed"]], episode_cells(e))
+            by_seed.add([label(a), e["train_seed"]], episode_cells(e))
     for p in planners:
-        t2.add([LABELS[p]], episode_cells(ev.of(p)))
+        t2.add([label(p)], episode_cells(ev.of(p)))
     return [t2, over, by_seed]
 
 
@@ -133,14 +133,14 @@ def _generalization(ev: Evaluations, order: list[str], planners: list[str]) -> l
         )
         for a in order:
             for v in values:
-                t.add([LABELS[a], v], episode_cells(ev.of(a, ev.first(a), {key: v})))
+                t.add([label(a), v], episode_cells(ev.of(a, ev.first(a), {key: v})))
         for p in planners:
             for v in values:
-                t.add([LABELS[p], v], episode_cells(ev.of(p, None, {key: v})))
+                t.add([label(p), v], episode_cells(ev.of(p, None, {key: v})))
         for a in order:
             for v in values:
                 evaluations = ev.per_seed(a, {key: v})
-                over.add([LABELS[a], v, len(evaluations)], seed_cells(evaluations))
+                over.add([label(a), v, len(evaluations)], seed_cells(evaluations))
         tables += [t, over]
     return tables
 
@@ -153,7 +153,7 @@ def _ablation(ev: Evaluations, ablation: list[str]) -> list[Table]:
     t5 = Table("table5", "Table 5. Ablation setup (√ used, × not used)", ["Algorithms", "STEE Network", "GCLA Mechanism"], {})
     for a in ablation:
         cls = ALGOS[a]
-        t5.add([LABELS[a], "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.env_reads["gcla"] else "×"], {})
+        t5.add([label(a), "√" if cls.default_critic is STEEExtractor else "×", "√" if cls.env_reads["gcla"] else "×"], {})
     t6 = Table(
         "table6",
         f"Table 6. Ablation results (seed-{ev.seeds[0]} models, {ev.episodes} episodes, mean ± std)",
@@ -169,7 +169,7 @@ def _ablation(ev: Evaluations, ablation: list[str]) -> list[Table]:
         paper=PAPER_TABLE6,
     )
     for a in ablation:
-        t6.add([LABELS[a]], episode_cells(ev.of(a, ev.first(a))))
+        t6.add([label(a)], episode_cells(ev.of(a, ev.first(a))))
         evaluations = ev.per_seed(a)
-        over.add([LABELS[a], len(evaluations)], seed_cells(evaluations))
+        over.add([label(a), len(evaluations)], seed_cells(evaluations))
     return [t5, t6, over]

@@ -1,5 +1,5 @@
 """The paper's published figures (``shared/paper``: Tables 2, 3, 4 and 6), which the protocol's tables show beside
-their own cells. Rows are named as :data:`~sb3_mets.experiments.tables.LABELS` names them (the paper writes
+their own cells. Rows are named as :func:`~sb3_mets.experiments.tables.labels` names them (the paper writes
 "ETS–MAPPO" with an en dash); Tables 3 and 4 report ETS-MAPPO alone."""
 
 from __future__ import annotations

@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from sb3_mets.experiments.tables import LABELS, Table
+from sb3_mets.experiments.tables import Table, label
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -228,7 +228,7 @@ def reliable_table(
     row, or over the row itself, is left empty."""
     headings = {"iqm": "IQM [95% CI]", "mean": "Mean [95% CI]"}
     for b in baselines:
-        headings[f"poi_{b}"] = f"P(improvement over {LABELS.get(b, b).removesuffix(' (planner)')}) [95% CI]"
+        headings[f"poi_{b}"] = f"P(improvement over {label(b).removesuffix(' (planner)')}) [95% CI]"
     points, cis = get_interval_estimates(score_dict, _iqm_and_mean, reps, seed=seed)
     pairs = {(a, b): [score_dict[a], score_dict[b]] for a in score_dict for b in baselines if b in score_dict and b != a}
     poi, poi_cis = get_interval_estimates(pairs, probability_of_improvement, reps, seed=seed)
@@ -238,7 +238,7 @@ def reliable_table(
         for b in baselines:
             if (a, b) in poi:
                 cells[f"poi_{b}"] = (float(poi[a, b]), (float(poi_cis[a, b][0]), float(poi_cis[a, b][1])))
-        table.add([LABELS.get(a, a), len(scores)], cells)
+        table.add([label(a), len(scores)], cells)
     return table
 
 
@@ -318,13 +318,13 @@ def paper_reliable(
     everything = np.concatenate([s.ravel() for s in scores.values()])
     taus = np.linspace(everything.min(), everything.max(), 101)
     profiles, cis = create_performance_profile(scores, taus, reps, seed=seed)
-    label = {a: LABELS.get(a, a) for a in scores}
+    names = {a: label(a) for a in scores}
     fig = plot_performance_profiles(
-        {label[a]: p for a, p in profiles.items()},
-        {label[a]: c for a, c in cis.items()},
+        {names[a]: p for a, p in profiles.items()},
+        {names[a]: c for a, c in cis.items()},
         taus,
         xlabel=f"{what} τ",
-        dashed=[label[p] for p in planners if p in scores],
+        dashed=[names[p] for p in planners if p in scores],
         title=f"Performance profiles: {what} of every run on {tasks} layouts",
     )
     path = os.path.join(out, "figures", "performance_profile.png")

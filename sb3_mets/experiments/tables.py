@@ -6,11 +6,10 @@ import math
 import os
 from typing import Any
 
-from sb3_mets.algos import LABELS
 from sb3_mets.common.records.io import write_csv, write_text
 from sb3_mets.runs.evaluation.stats import mean_ci
 
-__all__ = ["Table", "TABLE2_METRICS", "TABLE4_METRICS", "LABELS"]
+__all__ = ["Table", "TABLE2_METRICS", "TABLE4_METRICS", "label", "labels"]
 
 #: Table 2's (and 3's, 6's) columns: metric key -> the paper's heading; escapes (the ceiling of re-searches)
 #: is ours
@@ -31,6 +30,19 @@ TABLE4_METRICS = {
     "searches_again": "Number of Target Re-Searches",
     "escapes": "Number of Target Escapes",
 }
+
+
+def labels() -> dict[str, str]:
+    """The learners' and the planners' names in tables and figures: the registry's (``sb3_mets.algos.LABELS``, each
+    declared by its learner or planner)."""
+    from sb3_mets.algos import LABELS  # the registry imports the learners, and so torch: loaded on first use
+
+    return LABELS
+
+
+def label(name: str) -> str:
+    """``name``'s label in tables and figures (:func:`labels`), or the name itself where none is declared."""
+    return labels().get(name, name)
 
 
 def _fmt(mean: float, spread: float | tuple[float, float] | None) -> str:
