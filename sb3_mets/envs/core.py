@@ -379,15 +379,19 @@ class METSCore:
         B, C = self.n_copies, self.n_cells
         h = np.zeros((B, C + 1))
         h[:, :C] = entropy(self.tepm.belief32[:, :C].astype(np.float64))
-        unsafe = self.obstacles.known_unsafe.reshape(-1)[self.geometry.move[self.uav_cell] + self._row_start[:, :, None]]
+        unsafe = self._unsafe_moves()
         return plan_in_turns(h, self.uav_xy, unsafe, self.geometry.scan_disc, self.geometry.cell_xy, (self.nx, self.ny))
+
+    def _unsafe_moves(self) -> np.ndarray:
+        """(n_copies, n_uavs, 9) bool: each move ends within ``d_safe`` of a known obstacle ("stay" included)."""
+        cells = self.geometry.move[self.uav_cell] + self._row_start[:, :, None]  # (B, U, 9) each move's cell
+        return self.obstacles.known_unsafe.reshape(-1)[cells]
 
     def action_masks(self) -> np.ndarray:
         """Per UAV, the moves allowed by the known obstacles, (n_copies, n_uavs, 9) bool: a move is masked when
         it would end within ``d_safe`` of a known obstacle (the UAVs cannot know the others); "stay" is always
         allowed. What sb3-contrib's MaskablePPO reads (``action_masks()``), and ``mask_known_obstacles``."""
-        cells = self.geometry.move[self.uav_cell] + self._row_start[:, :, None]  # (B, U, 9) each move's cell
-        allowed = ~self.obstacles.known_unsafe.reshape(-1)[cells]
+        allowed = ~self._unsafe_moves()
         allowed[..., 8] = True
         return allowed
 

@@ -45,7 +45,8 @@ class GreedyEntropy(HeuristicPolicy):
         h = np.append(entropy(teams[:, 0, self.layout["belief"]]), np.zeros((n, 1)), axis=1)  # (n, C + 1), sink 0
         lsfv = teams[:, :, self.layout["lsfv"]].reshape(n, U, self._win, self._win)
         nxt = next_cells(own, cfg.grid_size)
-        unsafe = np.stack([self._unsafe(lsfv[:, u], own[:, u], nxt[:, u]) for u in range(U)], axis=1)
+        unsafe = self._unsafe(lsfv.reshape(n * U, self._win, self._win), own.reshape(-1, 2), nxt.reshape(-1, 9, 2))
+        unsafe = unsafe.reshape(n, U, 9)
         return plan_in_turns(h, own, unsafe, self._disc, self._xy, cfg.grid_size).moves.reshape(-1)
 
     def _unsafe(self, lsfv: np.ndarray, own: np.ndarray, nxt: np.ndarray) -> np.ndarray:

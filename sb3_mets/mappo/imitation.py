@@ -9,7 +9,7 @@ own mistakes lead to, which cloning alone never shows it.
 
 Why by hand: the ``imitation`` library builds on SB3, but its releases pin ``stable-baselines3~=2.2`` and
 ``gymnasium~=0.29``, below the versions the project runs on; and what is imitated here is a planner that reads
-the cores' flat observations while the actor reads the ego ones, which its experts (policies on the same
+the cores' state while the actor reads the ego observation, which its experts (policies on the same
 observation) do not model.
 """
 
@@ -22,24 +22,17 @@ import torch as th
 from torch.nn import functional as F
 
 from sb3_mets.common.learners.policies import obs_part
-from sb3_mets.heuristics.greedy_entropy import GreedyEntropy
 
 __all__ = ["planner_actions", "dagger", "planned_moves", "smoothed_cross_entropy"]
 
 
 def planner_actions(venv: Any) -> np.ndarray:
     """The greedy planner's move for every slot of a METS VecEnv (the native one, or the mixed one of scenario
-    ranges), read from each core's flat observation whatever ``obs_type`` the VecEnv returns."""
+    ranges), whatever ``obs_type`` it returns: each core's team plan (the planner's moves on the flat
+    observation, :meth:`~sb3_mets.envs.core.METSCore.team_plan`)."""
     env = venv.unwrapped
     cores = getattr(env, "cores", None) or [env.core]
-    moves = []
-    for core in cores:
-        planner = getattr(core, "_greedy_planner", None)
-        if planner is None:  # one per core: a mixed VecEnv makes a new core (a new scenario) at every episode
-            planner = core._greedy_planner = GreedyEntropy(core.config)
-        flat = core.observations()
-        moves.append(planner.predict(flat.reshape(-1, flat.shape[-1]))[0])
-    return np.concatenate(moves)
+    return np.concatenate([core.team_plan().moves.reshape(-1) for core in cores])
 
 
 def planned_moves(obs: th.Tensor, layout) -> th.Tensor:
