@@ -53,7 +53,10 @@ def test_each_learner_declares_its_name_and_what_it_reads():
         if hasattr(cls, "algo_name"):  # ours; the independent PPOs are SB3's own classes
             assert cls.algo_name == name and cls.env_reads == ALGO_ENV_KWARGS[name]
     assert ALGO_ENV_KWARGS["ets_mappo"] == {"obs_type": "dict", "gcla": True}
-    assert ALGO_ENV_KWARGS["iql"] == ALGO_ENV_KWARGS["ippo"] == {"obs_type": "flat", "gcla": False}
+    assert ALGO_ENV_KWARGS["ippo"] == {"obs_type": "flat", "gcla": False}
+    # the joint learners' buffers keep one reward per team step: the team's
+    assert ALGO_ENV_KWARGS["iql"] == {**ALGO_ENV_KWARGS["ippo"], "reward_split": "shared"}
+    assert ALGO_ENV_KWARGS["qmix"]["reward_split"] == "shared"
 
 
 def test_every_reader_takes_a_learners_needs_from_its_one_declaration():

@@ -6,6 +6,7 @@ import csv
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -98,9 +99,20 @@ def test_a_second_run_reuses_the_trainings(protocol):
 
 
 @pytest.mark.slow
-def test_a_crashed_training_is_redone(protocol, tmp_path):
-    import shutil
+def test_a_finished_run_of_another_budget_is_neither_reused_nor_overwritten(protocol, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(protocol[0], out, symlinks=True)
+    model = out / "runs" / "seed_1" / "mappo" / "METS-v1_1" / "METS-v1.zip"
+    before = os.stat(model).st_mtime_ns
+    proc = _paper(out, "--budget", "900")
+    assert proc.returncode != 0
+    assert "mappo seed 1: the finished run in" in proc.stdout + proc.stderr
+    assert "trained 600 agent-steps, not the 900 asked; allowed: --budget 600" in proc.stdout + proc.stderr
+    assert os.stat(model).st_mtime_ns == before
 
+
+@pytest.mark.slow
+def test_a_crashed_training_is_redone(protocol, tmp_path):
     out, _ = protocol
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
@@ -119,8 +131,6 @@ def test_a_crashed_training_is_redone(protocol, tmp_path):
 
 @pytest.mark.slow
 def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_path):
-    import shutil
-
     out, _ = protocol
     copy = tmp_path / "copy"
     shutil.copytree(out, copy, symlinks=True)
@@ -140,8 +150,6 @@ def test_other_learners_trained_into_the_folder_are_extra_rows_of_tables_2_to_4(
     """``--algos ippo`` into the protocol's folder, then the protocol without ``--algos``: IPPO is an extra row of
     Table 2 (over seeds and seed by seed too) and of the generalization Tables 3 and 4, not of the figures, the
     ablation Tables 5-6 or the protocol's wall time."""
-    import shutil
-
     out, _ = protocol
     copy = tmp_path / "copy"
     shutil.copytree(out, copy, symlinks=True)

@@ -32,7 +32,11 @@ from sb3_mets.envs import mets_v1
 
 pytestmark = pytest.mark.filterwarnings("error::UserWarning")
 
-CONFIGS = [{}, {"gcla": True, "obs_type": "dict"}, {"obs_type": "ego", "n_uavs": 4, "grid_size": (30, 30), "ego_plan": True}]
+CONFIGS = [
+    {},
+    {"gcla": True, "obs_type": "dict"},
+    {"obs_type": "ego", "n_uavs": 4, "grid_size": (30, 30), "ego_plan": True, "reward_split": "own"},
+]
 
 
 PARALLEL_CONFIGS = [

@@ -129,7 +129,7 @@ class METSBatchEnv:
         self._record(np.arange(self.n_copies))
         obs = self._observe()
         U = self.n_uavs
-        rewards = np.repeat(reward.astype(np.float32), U)
+        rewards = self.core.uav_rewards(reward).astype(np.float32).reshape(-1)
         dones = np.repeat(done, U)
         infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         ended = np.flatnonzero(done)

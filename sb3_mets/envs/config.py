@@ -9,12 +9,15 @@ from typing import Any
 
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 
-__all__ = ["METSConfig", "OBS_TYPES", "with_required"]
+__all__ = ["METSConfig", "OBS_TYPES", "REWARD_SPLITS", "with_required"]
 
 #: "flat": Eq. 9's vector; "dict": it beside the agent-specific state image (the critics' input); "ego": the
 #: ego observation, the same shape for every team and map (docs/environment.md, "The ego observation");
 #: "ego_dict": it beside the team's pooled ego observations
 OBS_TYPES = ("flat", "dict", "ego", "ego_dict")
+#: "shared": every UAV gets the team's reward R (Eq. 10); "own": each UAV gets its share of R
+#: (docs/environment.md, "Reward and metrics")
+REWARD_SPLITS = ("shared", "own")
 
 
 def _is_int(value: Any) -> bool:
@@ -59,6 +62,7 @@ class METSConfig:
     r_first: float = 5.0
     r_again: float = 5.0
     r_collision: float = -1.0
+    reward_split: str = "shared"
     gcla: bool = False
     ascent_rate: float = 0.5
     ascent_steps: int = 10
@@ -198,6 +202,8 @@ class METSConfig:
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:
             self._fail("obs_type", " or ".join(repr(t) for t in OBS_TYPES))
+        if self.reward_split not in REWARD_SPLITS:
+            self._fail("reward_split", " or ".join(repr(t) for t in REWARD_SPLITS))
         if self.scenario_ranges is not None and self.obs_type not in ("ego", "ego_dict"):
             raise ValueError(
                 f"METS config: scenario_ranges needs an observation of one shape for every scenario; obs_type="

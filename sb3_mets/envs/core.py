@@ -118,6 +118,8 @@ class METSCore:
         self.step_false = np.zeros(B, dtype=np.int64)
         self.step_collisions = np.zeros((B, U), dtype=bool)
         self.step_info_gain = np.zeros(B)
+        self._own_split = cfg.reward_split == "own"
+        self.uav_reward = np.zeros((B, U))  # the UAVs' shares of the last step's reward, with reward_split "own"
 
         self._row_start = g.row_starts(B)
         self._zeros = np.zeros(B, dtype=np.int64)
@@ -201,11 +203,17 @@ class METSCore:
         self.t += 1
         collisions = self._move(a)
         ascended = self._local_ascent()
+        discs = self.geometry.scan_disc[self.uav_cell] + self._row_start[:, :, None] if self._own_split else None
+        h_before = self.tepm.entropy.reshape(-1)[discs] if self._own_split else None
         scanned = self._scan(draws[:, : U * D])
         n_first, n_again, n_false, n_before = self._events(scanned, ascended)
+        if self._own_split:  # the UAVs' shares read the targets' cells before they move
+            self.uav_reward = self._shares(discs, h_before, collisions)
         escapes = self._targets_react(draws[:, U * D : U * D + T], draws[:, U * D + T :])
         n_coll = collisions.sum(axis=1)
         reward = self._reward(n_first, n_again, n_coll)
+        if self._own_split:  # what the ascent changed (with GCLA) is no UAV's scan: an equal part each
+            self.uav_reward += ((reward - self.uav_reward.sum(axis=1)) / U)[:, None]
         self.step_first, self.step_again, self.step_false, self.step_collisions = n_first, n_again, n_false, collisions
         tally = self.tally
         tally.reward += reward
@@ -262,6 +270,7 @@ class METSCore:
         eps, tg = self.config.confirm_threshold, self.targets
         at = tg.cell + self._row_start
         seen = self.tepm.scanned_this_step(at) & (self.tepm.flat[at] > eps)
+        tg.searched_now = None
         n_first, n_again, n_before = tg.record_searches(seen, self.t) if seen.any() else (self._zeros,) * 3
         changed = scanned if ascended is None else np.concatenate([scanned, ascended])
         return n_first, n_again, self._false_alarms(changed), n_before
@@ -294,6 +303,33 @@ class METSCore:
         reward = w1_r1 * n_first + w1_r2 * n_again + w2 * info_gain + w3_rc * n_coll
         self.step_info_gain = info_gain
         return reward
+
+    def _shares(self, discs: np.ndarray, h_before: np.ndarray, collisions: np.ndarray) -> np.ndarray:
+        """With ``reward_split`` "own", each UAV's share of this step's R, (n_copies, n_uavs)
+        (docs/environment.md, "Reward and metrics"), before the ascent's part: ω2 × the entropy its disc's cells lost, a cell
+        scanned by k UAVs split k ways; r_t1 or r_t2 of each target searched, split among the UAVs whose disc
+        holds it; r_c for its own collision. ``discs``: the flat cells of the scans (n_copies, n_uavs, disc),
+        ``h_before``: their H(b) before the scans."""
+        w1_r1, w1_r2, w2, w3_rc = self._reward_coef
+        flat = discs.reshape(-1)
+        lost = h_before - self.tepm.entropy.reshape(-1)[discs]
+        lost[discs % (self.n_cells + 1) == self.n_cells] = 0.0  # the sink: off the map
+        scans = np.bincount(flat, minlength=self.tepm.entropy.size)[discs]
+        share = w2 * (lost / scans).sum(axis=2) + w3_rc * collisions
+        searched = self.targets.searched_now
+        if searched is not None:
+            value = w1_r1 * searched[0] + w1_r2 * searched[1]  # (n_copies, n_targets)
+            gap = self.uav_xy[:, :, None, :] - self.geometry.cell_xy[self.targets.cell][:, None, :, :]
+            holds = ((gap**2).sum(axis=3) <= self.config.detect_radius**2 + 1e-9) & (value > 0)[:, None, :]
+            share += (holds * (value / np.maximum(holds.sum(axis=1), 1))[:, None, :]).sum(axis=2)
+        return share
+
+    def uav_rewards(self, reward: np.ndarray) -> np.ndarray:
+        """Each UAV's reward of the last step, (n_copies, n_uavs): the team's ``reward`` (from :meth:`step`) for
+        every UAV, or with ``reward_split`` "own" its share (the shares of a copy sum to its reward)."""
+        if self._own_split:
+            return self.uav_reward
+        return np.repeat(np.asarray(reward)[:, None], self.n_uavs, axis=1)
 
     # ---------------------------------------------- observations (docs/environment.md, "Observation and state")
     def observations(self) -> np.ndarray:

@@ -28,6 +28,11 @@ class METSJointEnv(gym.Env):
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
         self.config = METSConfig.from_kwargs(**kwargs)
+        if self.config.reward_split != "shared":
+            raise ValueError(
+                f"METSJointEnv: reward_split={self.config.reward_split!r} is invalid; allowed: 'shared' (the team is "
+                "one agent, whose reward is the team's R)."
+            )
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode={render_mode!r} is invalid; allowed: None, 'rgb_array'.")
         self.render_mode = render_mode

@@ -113,10 +113,10 @@ class METSParallelEnv(CopyViews, ParallelEnv):
         if self.render_mode is not None:  # trails for the picture
             self._history.append(self._snapshot())
         obs = self._observe()
-        r = float(reward[0])
+        r = self.core.uav_rewards(reward)[0]
         truncated = bool(done[0])
         agents = self.agents
-        rewards = {a: r for a in agents}
+        rewards = {a: float(r[self.agent_name_mapping[a]]) for a in agents}
         terminations = {a: False for a in agents}
         truncations = {a: truncated for a in agents}
         if truncated:

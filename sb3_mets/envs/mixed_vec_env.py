@@ -105,7 +105,7 @@ class METSMixedVecEnv(VecEnv):
         for g, (core, (size, copies)) in enumerate(zip(self.cores, self.groups)):
             first, last = self._group_slots[g], self._group_slots[g + 1]
             reward, done = core.step(a[first:last].reshape(copies, size))
-            rewards[first:last] = np.repeat(reward, size)
+            rewards[first:last] = core.uav_rewards(reward).reshape(-1)
             if done[0]:  # the copies of a group share the episode length
                 dones[first:last] = True
                 ended.append(g)

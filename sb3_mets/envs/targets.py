@@ -95,6 +95,7 @@ class EscapeTargets:
         searches of targets that had not yet started an escape)."""
         first = seen & ~self.found
         again = seen & self.found & self.awaiting_research
+        self.searched_now = (first, again)  # this step's searches per target, which the reward's split reads
         before = (first & (self.attempts_left == self.config.escape_attempts)).sum(axis=1)
         self.found |= first
         self.first_search_step[first] = np.broadcast_to(t[:, None], first.shape)[first]

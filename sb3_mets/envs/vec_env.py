@@ -99,19 +99,23 @@ class SuperSuitVecEnv(SB3VecEnvWrapper):
 class METSVecMonitor(VecMonitor):
     """SB3's VecMonitor with the METS episode metrics (docs/environment.md, "Reward and metrics") in every ``info["episode"]``.
 
-    Each UAV slot gets the ``episode`` info (``r`` is the shared team return), so SB3's logger and tools work
+    Each UAV slot gets the ``episode`` info (``r`` is the team's return, also where ``own_split``: the UAVs
+    get their shares of the reward, ``reward_split`` "own"), so SB3's logger and tools work
     unchanged; the monitor CSV gets one row per env copy's episode, not one per UAV. Its ``l`` counts the
     episode's agent-steps (the team's length × UAVs, ``length`` is the team's), so that the cumulative sum of
     ``l`` is the timestep count, in the unit of ``-n`` and of ``evaluations.npz``, as the RL Zoo's plots read it.
     """
 
-    def __init__(self, venv, n_agents: int, filename: str | None = None, append: bool = False) -> None:
+    def __init__(
+        self, venv, n_agents: int, filename: str | None = None, append: bool = False, own_split: bool = False
+    ) -> None:
         from stable_baselines3.common.monitor import ResultsWriter
 
         super().__init__(venv, filename=None, info_keywords=METRIC_KEYS)
         self.n_agents = n_agents
         self._starts = team_starts(venv, n_agents)
         self._sizes = np.diff(np.append(self._starts, venv.num_envs))
+        self._own_split = own_split
         self._writer = None
         if filename is not None:  # ``append``: continue the file of an interrupted run instead of replacing it
             header = {"t_start": self.t_start, "env_id": "METS-v1"}
@@ -127,6 +131,9 @@ class METSVecMonitor(VecMonitor):
 
     def step_wait(self):
         obs, rewards, dones, infos = super().step_wait()
+        if self._own_split:  # a UAV's rewards sum to its shares: ``r`` stays the team's return
+            for i in np.flatnonzero(dones):
+                infos[i]["episode"]["r"] = round(float(infos[i]["episode_reward"]), 6)
         if self._writer is not None:
             for team in np.flatnonzero(dones[self._starts]):
                 i = self._starts[team]
@@ -221,7 +228,9 @@ def build_vec_env(
         if monitor_dir is not None:
             os.makedirs(monitor_dir, exist_ok=True)
             filename = os.path.join(monitor_dir, "monitor.csv")
-        venv = METSVecMonitor(venv, n_agents=config.n_uavs, filename=filename, append=monitor_append)
+        venv = METSVecMonitor(
+            venv, n_agents=config.n_uavs, filename=filename, append=monitor_append, own_split=config.reward_split == "own"
+        )
     if seed is not None:
         venv.seed(seed)
     venv.mets_config = config

@@ -48,7 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-train", action="store_true", help=no_train)
     p.add_argument("-params", "--hyperparams", nargs="*", default=[], help="hyperparameters for every training")
     g = sub.add_parser("generalize", help="ego_mappo trained, every learner and planner flown on a grid of scenarios")
-    g.add_argument("--budget", type=int, default=3_000_000, help="agent-steps per training of ego_mappo (its config's)")
+    g.add_argument("--budget", type=int, default=None, help="agent-steps per training of ego_mappo (default: its config's)")
     g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds")
     g.add_argument("--planners", nargs="*", default=None, help=f"planners flown; allowed: {', '.join(PLANNERS)}")
     g.add_argument("--out", default="experiments/generalize", help="output folder (trained_agents: beside the paper's)")

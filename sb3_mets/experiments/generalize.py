@@ -19,6 +19,7 @@ from sb3_mets.cli import CLIError
 from sb3_mets.envs.scenarios import scaled_scenario
 from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
 from sb3_mets.experiments.tables import Table, label, seed_cells
+from sb3_mets.runs.folders.files import default_config_path, read_zoo_entry
 
 __all__ = ["GRID", "GRID_METRICS", "run_generalize"]
 
@@ -70,7 +71,7 @@ def _can_fly(job: TrainJob, cell: str) -> bool:
 
 def run_generalize(
     out: str,
-    budget: int = 3_000_000,
+    budget: int | None = None,
     seeds: list[int] | None = None,
     planners: list[str] | None = None,
     episodes: int = 20,
@@ -90,6 +91,8 @@ def run_generalize(
     from sb3_mets.heuristics import PLANNERS
 
     seeds = [1, 2, 3] if seeds is None else list(seeds)
+    if budget is None:  # the zoo config's
+        budget = int(read_zoo_entry(default_config_path(LEARNER), algo=LEARNER)["n_timesteps"])
     planners = [PLANNER, "lawnmower"] if planners is None else list(planners)
     unknown = [p for p in planners if p not in PLANNERS]
     if unknown or not seeds or budget < 1 or episodes < 1:
@@ -104,10 +107,10 @@ def run_generalize(
     if train:
         report(f"{len(jobs)} trainings of {LEARNER}, {budget} agent-steps each, into {out}/runs")
         _, failures = run_jobs(jobs, workers, None, report)
+    jobs = [j for j in jobs if j.is_done() and j.trained_budget() == budget]  # the finished ones of this budget
     for job in jobs:
-        if job.is_done():
-            job.link_zoo_run()
-    learners = {LEARNER: [j for j in jobs if j.is_done()]}
+        job.link_zoo_run()
+    learners = {LEARNER: jobs}
     for algo in COMPARED:  # the paper protocol's rows, where they are finished in ``out``
         done = [j for j in (TrainJob(algo, s, 0, out, 0) for s in seeds) if j.is_done()]
         if done:

@@ -100,6 +100,12 @@ class TrainJob:
     def is_done(self) -> bool:
         return os.path.isfile(os.path.join(self.run_dir, "done.json")) and os.path.isfile(self.model_path)
 
+    def trained_budget(self) -> int | None:
+        """The agent-steps a finished training was started with (its ``done.json`` command's ``-n``)."""
+        with open(os.path.join(self.run_dir, "done.json")) as f:
+            command = json.load(f)["command"]
+        return int(command[command.index("-n") + 1]) if "-n" in command else None
+
     def is_resumable(self) -> bool:
         """An unfinished training that saved its model and its run's flags (what ``--resume`` continues)."""
         return os.path.isfile(self.model_path) and os.path.isfile(os.path.join(self.run_dir, ENV_ID, "args.yml"))
@@ -135,6 +141,12 @@ class TrainJob:
         this attempt's). Raises :class:`Interrupted` when the protocol was stopped, RuntimeError naming the log
         when the training failed."""
         if self.is_done():
+            trained = self.trained_budget()
+            if trained is not None and trained != self.budget:  # never reuse, nor overwrite, another budget's model
+                raise RuntimeError(
+                    f"{self.name}: the finished run in {self.run_dir} trained {trained} agent-steps, not the "
+                    f"{self.budget} asked; allowed: --budget {trained}, or move that run folder away to train again"
+                )
             self.link_zoo_run()
             return {"job": self.name, "reused": True, "seconds": 0.0}
         if _STOP.is_set():

@@ -93,12 +93,12 @@ def run_paper(
     else:
         failures, unfinished = [], []
         for job in jobs:
-            if job.is_done():
+            if job.is_done() and job.trained_budget() == budget:
                 job.link_zoo_run()
             else:
                 unfinished.append(f"{job.algo} seed {job.seed}")
-        report(f"no training (--no-train); not finished, left out: {', '.join(unfinished) or 'none'}")
-    done = {a: [j for j in jobs if j.algo == a and j.is_done()] for a in algos}
+        report(f"no training (--no-train); not finished at this budget, left out: {', '.join(unfinished) or 'none'}")
+    done = {a: [j for j in jobs if j.algo == a and j.is_done() and j.trained_budget() == budget] for a in algos}
     if others:
         done |= _other_learners(out, algos, seeds, budget, freq, eval_episodes, tuple(params or ()))
     ev = Evaluations(done, seeds, episodes, eval_seed, out)
@@ -150,17 +150,10 @@ def _other_learners(out, algos, seeds, budget, eval_freq, eval_episodes, params)
     found = {}
     for algo in sorted(set(ALGOS) - set(algos)):
         jobs = [TrainJob(algo, s, budget, out, eval_freq, eval_episodes, params) for s in seeds]
-        jobs = [j for j in jobs if j.is_done() and _trained_budget(j) == budget]
+        jobs = [j for j in jobs if j.is_done() and j.trained_budget() == budget]
         if jobs:
             found[algo] = jobs
     return found
-
-
-def _trained_budget(job: TrainJob) -> int | None:
-    """The agent-steps a finished training was started with (its ``done.json`` command's ``-n``)."""
-    with open(os.path.join(job.run_dir, "done.json")) as f:
-        command = json.load(f)["command"]
-    return int(command[command.index("-n") + 1]) if "-n" in command else None
 
 
 #: each run's training phase (``--workers``, start, wall time), appended by every run that trains

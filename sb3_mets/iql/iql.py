@@ -30,7 +30,7 @@ class IQL(JointOffPolicyAlgorithm):
     label = "IQL"
     search_space = "q"
     #: each UAV's own (flat) observation: independent learners read no global state
-    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "flat", "gcla": False}
+    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "flat", "gcla": False, "reward_split": "shared"}
 
     def __init__(self, policy="AgentQPolicy", env=None, *args, double_q: bool = True, **kwargs) -> None:
         self.double_q = double_q

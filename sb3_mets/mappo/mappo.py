@@ -285,6 +285,13 @@ class MAPPO(METSModelMixin, OnPolicyAlgorithm):
         self.policy = self.policy.to(self.device)
         if self.policy.team_critic:
             self._check_team_slots("a team critic (policy_kwargs={'team_critic': False} runs one per slot)")
+            config = self._mets_config()
+            if config is not None and config.reward_split != "shared":
+                raise ValueError(
+                    f"{type(self).__name__}: reward_split={config.reward_split!r} gives each UAV its own reward, which "
+                    "a team critic (one value per team) cannot follow; allowed: reward_split='shared', or "
+                    "policy_kwargs={'team_critic': False} (a critic per slot)."
+                )
             self.critic_group = self.n_agents
         else:
             self.critic_group = 1

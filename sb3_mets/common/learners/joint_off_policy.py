@@ -64,8 +64,9 @@ class JointOffPolicyAlgorithm(METSModelMixin, OffPolicyAlgorithm):
     :param n_agents: UAVs per env copy; None: read from the METS env's config
     """
 
-    #: the env values the learner reads: the Dict observation (its networks read the global state), GCLA off
-    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "dict", "gcla": False}
+    #: the env values the learner reads: the Dict observation (its networks read the global state), GCLA off, the
+    #: team's reward (its buffer keeps one reward per team step)
+    env_reads: ClassVar[dict[str, Any]] = {"obs_type": "dict", "gcla": False, "reward_split": "shared"}
 
     @property
     def uses_state(self) -> bool:
