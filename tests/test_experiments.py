@@ -138,7 +138,7 @@ def test_no_train_makes_the_tables_of_the_finished_trainings_only(protocol, tmp_
     os.remove(copy / "tables" / "table2.csv")
     proc = _paper(copy, "--no-train")
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert "not finished, left out: iql seed 1" in proc.stdout and "trained:" not in proc.stdout
+    assert "not finished (at this budget), left out: iql seed 1" in proc.stdout and "trained:" not in proc.stdout
     assert not (copy / "runs" / "seed_1" / "iql" / "done.json").exists()  # nothing was trained or resumed
     assert json.loads((copy / "protocol_runs.json").read_text()) == json.loads((out / "protocol_runs.json").read_text())
     with open(copy / "tables" / "table2.csv") as f:

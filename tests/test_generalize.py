@@ -5,6 +5,7 @@ run resumed from what the first left."""
 from __future__ import annotations
 
 import csv
+import hashlib
 import json
 
 import pytest
@@ -54,3 +55,24 @@ def test_generalize_trains_flies_the_grid_and_resumes(run_cli, tmp_path):
     code, out_text, err = run_cli("sb3_mets.experiments.__main__", *args, "--out", str(out), "--no-train")
     assert code == 0 and "trainings of" not in out_text  # no training; the cached evaluations read back
     assert sorted(p.name for p in (out / "eval").glob("*.json")) == evaluations
+
+
+def test_the_decision_times_are_cached_for_the_model_timed_only(tmp_path):
+    from sb3_mets.experiments.paper import decision_times
+
+    timed = []
+
+    def time_case(n_uavs, grid, tmp, onnx):
+        timed.append((n_uavs, grid))
+        return {"ms_per_uav": 0.1 * n_uavs}
+
+    model, path = tmp_path / "model.zip", str(tmp_path / "times.json")
+    model.write_bytes(b"one model")
+    first = decision_times(path, [(3, 20), (4, 20)], time_case, "timing", print, model=str(model))
+    assert decision_times(path, [(3, 20), (4, 20)], time_case, "timing", print, model=str(model)) == first
+    assert len(timed) == 2  # the same model: read from the cache
+    model.write_bytes(b"another model")
+    decision_times(path, [(3, 20), (4, 20)], time_case, "timing", print, model=str(model))
+    assert len(timed) == 4  # another model: timed again
+    with open(path) as f:
+        assert {row["model_sha256"] for row in json.load(f)} == {hashlib.sha256(b"another model").hexdigest()}

@@ -188,7 +188,7 @@ def _decision_times(out: str, model_path: str, calls: int, report) -> list[dict[
 
     path = os.path.join(out, "generalize_decision_times.json")
     what = f"timing the trained model's decisions per UAV on {len(cases)} of Fig. 11's cases"
-    return decision_times(path, cases, time_case, what, report)
+    return decision_times(path, cases, time_case, what, report, model=model_path)
 
 
 def _metric_table(results, rows, learners, metric: str, title: str) -> Table:

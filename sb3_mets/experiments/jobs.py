@@ -249,7 +249,7 @@ class EvalJob:
         from sb3_mets.runs.evaluation.stats import write_evaluation
 
         path = self.prefix + ".json"
-        digest = _sha256(self.model_path) if self.model_path else None
+        digest = file_sha256(self.model_path) if self.model_path else None
         if os.path.isfile(path):
             with open(path) as f:
                 cached = json.load(f)
@@ -270,7 +270,7 @@ def _file_value(value: Any) -> str:
     return "x".join(map(str, value)) if isinstance(value, (list, tuple)) else str(value)
 
 
-def _sha256(path: str) -> str:
+def file_sha256(path: str) -> str:
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()
 

@@ -24,7 +24,7 @@ from sb3_mets.cli import CLIError
 from sb3_mets.common.records.io import append_json, read_json_list, write_json, write_text
 from sb3_mets.envs import METSConfig
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
-from sb3_mets.experiments.jobs import TrainJob, run_jobs
+from sb3_mets.experiments.jobs import TrainJob, file_sha256, run_jobs
 from sb3_mets.experiments.paper_tables import Evaluations, paper_tables
 from sb3_mets.experiments.tables import Table, label, labels
 
@@ -97,7 +97,7 @@ def run_paper(
                 job.link_zoo_run()
             else:
                 unfinished.append(f"{job.algo} seed {job.seed}")
-        report(f"no training (--no-train); not finished at this budget, left out: {', '.join(unfinished) or 'none'}")
+        report(f"no training (--no-train); not finished (at this budget), left out: {', '.join(unfinished) or 'none'}")
     done = {a: [j for j in jobs if j.algo == a and j.is_done() and j.trained_budget() == budget] for a in algos}
     if others:
         done |= _other_learners(out, algos, seeds, budget, freq, eval_episodes, tuple(params or ()))
@@ -269,17 +269,21 @@ def _figures(out, ev: Evaluations, order, abl, budget, latency_calls, failures, 
     return figs
 
 
-def decision_times(path: str, cases, time_case: Callable, what: str, report) -> list[dict[str, Any]]:
+def decision_times(path: str, cases, time_case: Callable, what: str, report, model: str | None = None) -> list[dict[str, Any]]:
     """Decision time per UAV on ``cases`` ((UAVs, map side) pairs), cached in ``path``: each case's row is
     ``{"n_uavs", "grid"}`` and what ``time_case(n_uavs, grid, tmpdir, onnx)`` measures (ms), ``onnx`` telling
-    whether onnxruntime is installed (the deploy extra), so that the exported actor is timed too."""
+    whether onnxruntime is installed (the deploy extra), so that the exported actor is timed too. With a trained
+    ``model`` timed, each row keeps its SHA-256 and the cache serves that model only (another one is timed again)."""
+    digest = {"model_sha256": file_sha256(model)} if model is not None else {}
     if os.path.isfile(path):
         with open(path) as f:
-            return json.load(f)
+            rows = json.load(f)
+        if all(row.get("model_sha256") == digest.get("model_sha256") for row in rows):
+            return rows
     report(what)
     onnx = importlib.util.find_spec("onnxruntime") is not None
     with tempfile.TemporaryDirectory() as tmp:
-        rows = [{"n_uavs": n_uavs, "grid": grid, **time_case(n_uavs, grid, tmp, onnx)} for n_uavs, grid in cases]
+        rows = [{"n_uavs": n_uavs, "grid": grid, **time_case(n_uavs, grid, tmp, onnx), **digest} for n_uavs, grid in cases]
     write_json(path, rows)
     return rows
 

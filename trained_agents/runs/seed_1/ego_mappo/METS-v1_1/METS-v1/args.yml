@@ -14,7 +14,7 @@
   - - eval_episodes
     - 5
   - - eval_freq
-    - 150000
+    - 75000
   - - gym_packages
     - []
   - - hyperparams
@@ -34,7 +34,7 @@
   - - n_startup_trials
     - 10
   - - n_timesteps
-    - 3000000
+    - 1500000
   - - n_trials
     - 500
   - - no_optim_plots

@@ -16,9 +16,11 @@
   - - ent_coef
     - 0.001
   - - env_kwargs
-    - ego_plan: true
+    - ego_agent_state: true
+      ego_plan: true
       gcla: false
       obs_type: ego_dict
+      reward_split: own
       scenario_ranges:
         map_side:
         - 15
@@ -39,7 +41,7 @@
   - - huber_delta
     - 10.0
   - - imitation_coef
-    - 0.1
+    - 0.005
   - - imitation_epochs
     - 2
   - - imitation_learning_rate
@@ -61,7 +63,7 @@
   - - n_steps
     - 100
   - - n_timesteps
-    - 3000000.0
+    - 1500000.0
   - - policy
     - MAPPOPolicy
   - - policy_kwargs
