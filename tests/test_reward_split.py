@@ -44,6 +44,30 @@ def test_shares_sum_to_the_team_reward_and_leave_the_episode_unchanged(values):
     assert apart > 1.0  # the UAVs' shares differ
 
 
+@pytest.mark.parametrize("w", [0.5, 1.0])
+def test_team_share_blends_each_share_with_the_teams_mean(w):
+    own, blend = (METSCore(METSConfig(reward_split="own", team_share=v), 2) for v in (0.0, w))
+    for core in (own, blend):
+        core.seed([7, 8])
+        core.reset()
+    rng = np.random.default_rng(2)
+    for _ in range(30):
+        actions = rng.integers(0, 9, size=(2, own.n_uavs))
+        reward, _ = own.step(actions)
+        reward_blend, _ = blend.step(actions)
+        np.testing.assert_allclose(reward_blend, reward)
+        expected = (1 - w) * own.uav_rewards(reward) + w * reward[:, None] / own.n_uavs
+        np.testing.assert_allclose(blend.uav_rewards(reward_blend), expected, atol=1e-12)
+        np.testing.assert_allclose(blend.uav_rewards(reward_blend).sum(axis=1), reward, atol=1e-9)
+
+
+def test_team_share_is_refused_outside_its_range_and_without_own_shares():
+    with pytest.raises(ValueError, match=r"team_share=1\.5 is invalid; allowed: a number in \[0, 1\]"):
+        METSConfig(reward_split="own", team_share=1.5)
+    with pytest.raises(ValueError, match="team_share=0.5 .* reward_split='shared'; allowed: team_share=0, or"):
+        METSConfig(team_share=0.5)
+
+
 def test_a_cell_scanned_by_two_uavs_is_split_and_so_is_the_search_there():
     # the discs of (5, 5) and (9, 5) meet in one cell, (7, 5), where the target stands: both scans report it
     env, _ = crafted(uavs=[(5, 5), (9, 5), (15, 15)], targets=[(7, 5)], escape_move_prob=0.0, reward_split="own")

@@ -63,6 +63,7 @@ class METSConfig:
     r_again: float = 5.0
     r_collision: float = -1.0
     reward_split: str = "shared"
+    team_share: float = 0.0
     gcla: bool = False
     ascent_rate: float = 0.5
     ascent_steps: int = 10
@@ -204,6 +205,14 @@ class METSConfig:
             self._fail("obs_type", " or ".join(repr(t) for t in OBS_TYPES))
         if self.reward_split not in REWARD_SPLITS:
             self._fail("reward_split", " or ".join(repr(t) for t in REWARD_SPLITS))
+        if not (_is_real(self.team_share) and 0.0 <= self.team_share <= 1.0):
+            self._fail("team_share", "a number in [0, 1] (the share of R/N in each UAV's reward)")
+        if self.team_share and self.reward_split != "own":
+            raise ValueError(
+                f"METS config: team_share={self.team_share!r} blends each UAV's own share with the team's mean "
+                f"reward; it is invalid with reward_split={self.reward_split!r}; allowed: team_share=0, or "
+                "reward_split='own'."
+            )
         if self.scenario_ranges is not None and self.obs_type not in ("ego", "ego_dict"):
             raise ValueError(
                 f"METS config: scenario_ranges needs an observation of one shape for every scenario; obs_type="

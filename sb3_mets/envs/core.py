@@ -119,6 +119,7 @@ class METSCore:
         self.step_collisions = np.zeros((B, U), dtype=bool)
         self.step_info_gain = np.zeros(B)
         self._own_split = cfg.reward_split == "own"
+        self._team_share = float(cfg.team_share)
         self.uav_reward = np.zeros((B, U))  # the UAVs' shares of the last step's reward, with reward_split "own"
 
         self._row_start = g.row_starts(B)
@@ -214,6 +215,8 @@ class METSCore:
         reward = self._reward(n_first, n_again, n_coll)
         if self._own_split:  # what the ascent changed (with GCLA) is no UAV's scan: an equal part each
             self.uav_reward += ((reward - self.uav_reward.sum(axis=1)) / U)[:, None]
+            if self._team_share:  # (1 - w) of its own share, w of the team's mean: the shares still sum to R
+                self.uav_reward = (1.0 - self._team_share) * self.uav_reward + (self._team_share / U) * reward[:, None]
         self.step_first, self.step_again, self.step_false, self.step_collisions = n_first, n_again, n_false, collisions
         tally = self.tally
         tally.reward += reward
