@@ -47,7 +47,7 @@ def test_every_table_and_figure(protocol):
         rows = list(csv.DictReader(f))
     assert [r["algorithms"] for r in rows] == ["IQL", "MAPPO", "lawnmower (planner)"]  # the paper's order, planners last
     assert {"episode_reward", "coverage_rate", "collisions", "first_searches", "searches_again"} <= set(rows[0])
-    with open(out / "eval" / "mappo_seed1_default.json") as f:  # the table shows the evaluation's figures
+    with open(out / "eval" / "mappo_seed1_default_2episodes_from1000.json") as f:  # the table shows the evaluation's figures
         evaluation = json.load(f)
     assert float(rows[1]["coverage_rate"]) == pytest.approx(evaluation["summary"]["coverage_rate"]["mean"])
     # beside each cell, the paper's Table 2 value where the paper has the row (none for a planner)
@@ -62,13 +62,14 @@ def test_every_table_and_figure(protocol):
         t3 = list(csv.DictReader(f))
     assert [int(r["time_steps"]) for r in t3 if r["algorithms"] == "MAPPO"] == [50, 60, 80, 100]
     lengths = [
-        json.load(open(out / "eval" / f"mappo_seed1_max_steps{m}.json"))["summary"]["length"]["mean"] for m in (60, 100)
+        json.load(open(out / "eval" / f"mappo_seed1_max_steps{m}_2episodes_from1000.json"))["summary"]["length"]["mean"]
+        for m in (60, 100)
     ]
     assert lengths == [60, 100]  # the generalization episodes really are longer
     with open(out / "tables" / "table3_seeds.csv") as f:  # over the seeds (here one): each seed's evaluation
         t3s = {r["time_steps"]: r for r in csv.DictReader(f) if r["algorithms"] == "MAPPO"}
     assert list(t3s) == ["50", "60", "80", "100"] and t3s["100"]["seeds"] == "1"
-    with open(out / "eval" / "mappo_seed1_max_steps100.json") as f:
+    with open(out / "eval" / "mappo_seed1_max_steps100_2episodes_from1000.json") as f:
         reward = json.load(f)["summary"]["episode_reward"]["mean"]
     assert float(t3s["100"]["episode_reward"]) == pytest.approx(reward) and t3s["100"]["episode_reward_paper"] == ""
     with open(out / "tables" / "table4.csv") as f:
@@ -124,7 +125,9 @@ def test_a_crashed_training_is_redone(protocol, tmp_path):
     assert "trained: iql seed 1" in proc.stdout and "reused: mappo seed 1" in proc.stdout
     assert not (copy / "runs" / "seed_1" / "iql" / "METS-v1_2").exists()
     assert "Resuming" not in (copy / "runs" / "seed_1" / "iql.log").read_text()
-    with open(copy / "eval" / "iql_seed1_default.json") as f:  # the new model was evaluated, not the cached one
+    with open(
+        copy / "eval" / "iql_seed1_default_2episodes_from1000.json"
+    ) as f:  # the new model was evaluated, not the cached one
         assert json.load(f)["model_sha256"] == hashlib.sha256((run / "METS-v1.zip").read_bytes()).hexdigest()
     assert (copy / "tables" / "training_time.md").is_file()
 

@@ -34,27 +34,29 @@ def test_generalize_trains_flies_the_grid_and_resumes(run_cli, tmp_path):
     assert code == 0, err + out_text
     assert (out / "runs" / "seed_1" / "ego_mappo" / "METS-v1_1" / "done.json").is_file()
     assert (out / "ego_mappo" / "METS-v1_1").is_symlink()
-    with open(out / "tables" / "generalize_episode_reward.csv") as f:
+    layouts = "_2episodes_from1000"  # not the test layouts: the files are named for them
+    with open(out / "tables" / f"generalize_episode_reward{layouts}.csv") as f:
         rows = {r["algorithms"]: r for r in csv.DictReader(f)}
     assert set(rows) == {"EGO-MAPPO", "MAPPO", "greedy_entropy (planner)"}
     assert all(rows["EGO-MAPPO"][cell] not in ("", "nan") for cell in GRID)
     assert {cell for cell in GRID if rows["MAPPO"][cell] not in ("", "nan")} == FLAT_CELLS
-    assert "| — |" in (out / "tables" / "generalize_episode_reward.md").read_text()
-    with open(out / "tables" / "generalize_improvement.csv") as f:
+    assert "| — |" in (out / "tables" / f"generalize_episode_reward{layouts}.md").read_text()
+    with open(out / "tables" / f"generalize_improvement{layouts}.csv") as f:
         improvement = {r["algorithms"]: r for r in csv.DictReader(f)}
     low, point, high = (float(improvement["EGO-MAPPO"][k]) for k in ("grid_low", "grid", "grid_high"))
     assert 0.0 <= low <= point <= high <= 1.0
-    assert (out / "figures" / "generalize_reward_difference.png").stat().st_size > 10_000
+    assert (out / "figures" / f"generalize_reward_difference{layouts}.png").stat().st_size > 10_000
     with open(out / "generalize_decision_times.json") as f:
         timed = {(r["n_uavs"], r["grid"]) for r in json.load(f)}  # Fig. 11's cases in the ranges 2..8 x 15..40
     assert timed == {*((u, 20) for u in range(3, 9)), (3, 30), (3, 40)}
     assert (out / "figures" / "generalize_decision_time.png").is_file()
     evaluations = sorted(p.name for p in (out / "eval").glob("*.json"))
-    assert "greedy_entropy_grid_size30x30_max_steps75_n_obstacles34_n_targets22_n_uavs6.json" in evaluations
+    assert f"greedy_entropy_grid_size30x30_max_steps75_n_obstacles34_n_targets22_n_uavs6{layouts}.json" in evaluations
 
     code, out_text, err = run_cli("sb3_mets.experiments.__main__", *args, "--out", str(out), "--no-train")
     assert code == 0 and "trainings of" not in out_text  # no training; the cached evaluations read back
     assert sorted(p.name for p in (out / "eval").glob("*.json")) == evaluations
+    assert not (out / "tables" / "generalize_episode_reward.md").exists()  # the test layouts' name is left free
 
 
 def test_the_decision_times_are_cached_for_the_model_timed_only(tmp_path):

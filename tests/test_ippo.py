@@ -105,8 +105,16 @@ def test_experiments_train_and_evaluate_them(tmp_path):
     params = ("n_envs:2", "n_steps:50", "batch_size:150", "n_epochs:1")
     job = TrainJob("ippo_masked", 1, 300, str(tmp_path), eval_freq=300, eval_episodes=1, params=params)
     assert job.run()["reused"] is False and job.is_done()
-    result = EvalJob("ippo_masked", job.model_path, 1, (("max_steps", 20),), 2, 1000, str(tmp_path)).run()
+    test = EvalJob("ippo_masked", job.model_path, 1, (("max_steps", 20),), 20, 1000, str(tmp_path))
+    result = test.run()
     assert result["summary"]["length"]["mean"] == 20 and LABELS["ippo_masked"]
+    # other layouts of the same model: flown again into their own file; the test layouts' file is kept
+    other = EvalJob("ippo_masked", job.model_path, 1, (("max_steps", 20),), 2, 2000, str(tmp_path))
+    assert other.prefix != test.prefix and other.prefix.endswith("_max_steps20_2episodes_from2000")
+    flown = other.run()
+    assert (flown["episodes"], flown["seed"], len(flown["per_episode"])) == (2, 2000, 2)
+    assert [e["seed"] for e in flown["per_episode"]] == [2000, 2001]
+    assert test.run() == result
 
 
 def test_every_random_draw_is_seeded_on_both_vec_env_kinds():

@@ -115,7 +115,8 @@ def _fake_protocol(out, layouts=(1000, 1001, 1002)):
         path = job.prefix + ".json"
         (out / "eval").mkdir(parents=True, exist_ok=True)
         with open(path, "w") as f:  # episodes out of order: the matrix's columns go by episode seed
-            json.dump({"algo": job.algo, "model_sha256": digest, "per_episode": episodes[::-1]}, f)
+            cached = {"algo": job.algo, "model_sha256": digest, "episodes": job.episodes, "seed": job.eval_seed}
+            json.dump(cached | {"per_episode": episodes[::-1]}, f)
 
     for job, rewards in zip(done["mappo"], ([10.0, 20.0, 30.0], [11.0, 21.0, 31.0])):
         model = out / "runs" / f"seed_{job.seed}" / "mappo" / "METS-v1_1" / "METS-v1.zip"

@@ -21,6 +21,7 @@ import sys
 
 def build_parser() -> argparse.ArgumentParser:
     from sb3_mets.cli import ArgumentParser, algo_help
+    from sb3_mets.experiments.jobs import TEST_EPISODES, TEST_SEED
     from sb3_mets.experiments.paper import DEFAULT_ALGOS, PLANNER_ORDER
     from sb3_mets.heuristics import PLANNERS
 
@@ -34,8 +35,8 @@ def build_parser() -> argparse.ArgumentParser:
     planners = f"planners as extra rows; allowed: {', '.join(PLANNERS)}"
     p.add_argument("--planners", nargs="*", default=PLANNER_ORDER, help=planners)
     p.add_argument("--out", default="experiments/paper", help="output folder")
-    p.add_argument("--episodes", type=int, default=20, help="test episodes per model and scenario")
-    p.add_argument("--eval-seed", type=int, default=1000, help="seed of the first test episode")
+    p.add_argument("--episodes", type=int, default=TEST_EPISODES, help="test episodes per model and scenario")
+    p.add_argument("--eval-seed", type=int, default=TEST_SEED, help="seed of the first test episode")
     p.add_argument("--workers", type=int, default=1, help="trainings at once")
     p.add_argument("--eval-freq", type=int, default=None, help="agent-steps between evaluations in training")
     p.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation in training")
@@ -52,8 +53,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3], help="training seeds")
     g.add_argument("--planners", nargs="*", default=None, help=f"planners flown; allowed: {', '.join(PLANNERS)}")
     g.add_argument("--out", default="experiments/generalize", help="output folder (trained_agents: beside the paper's)")
-    g.add_argument("--episodes", type=int, default=20, help="test episodes per model and cell")
-    g.add_argument("--eval-seed", type=int, default=1000, help="seed of the first test episode")
+    g.add_argument("--episodes", type=int, default=TEST_EPISODES, help="test episodes per model and cell")
+    g.add_argument("--eval-seed", type=int, default=TEST_SEED, help="seed of the first test episode")
     g.add_argument("--workers", type=int, default=1, help="trainings at once")
     g.add_argument("--eval-freq", type=int, default=None, help="agent-steps between evaluations in training")
     g.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation in training")

@@ -17,7 +17,7 @@ import numpy as np
 
 from sb3_mets.cli import CLIError
 from sb3_mets.envs.scenarios import scaled_scenario
-from sb3_mets.experiments.jobs import EvalJob, TrainJob, run_jobs
+from sb3_mets.experiments.jobs import TEST_EPISODES, TEST_SEED, EvalJob, TrainJob, layouts_suffix, run_jobs
 from sb3_mets.experiments.tables import Table, label, seed_cells
 from sb3_mets.runs.folders.files import default_config_path, read_zoo_entry
 
@@ -74,8 +74,8 @@ def run_generalize(
     budget: int | None = None,
     seeds: list[int] | None = None,
     planners: list[str] | None = None,
-    episodes: int = 20,
-    eval_seed: int = 1000,
+    episodes: int = TEST_EPISODES,
+    eval_seed: int = TEST_SEED,
     workers: int = 1,
     eval_freq: int | None = None,
     eval_episodes: int = 5,
@@ -135,13 +135,17 @@ def run_generalize(
             results[key] = job.run()  # cached by the evaluation phase
         except Exception:  # noqa: BLE001 - reported as a failure of the evaluation phase
             continue
-    rows = [*learners, *planners]
+    rows, suffix = [*learners, *planners], layouts_suffix(episodes, eval_seed)  # other layouts: tables of their own
     tables = [_metric_table(results, rows, learners, metric, title) for metric, title in GRID_METRICS.items()]
     tables.append(_improvement_table(results, learners, planners, seeds))
+    for table in tables:
+        table.name += suffix
+        table.title += f"; {episodes} layouts from episode seed {eval_seed}" if suffix else ""
     files = [f for t in tables for f in t.write(os.path.join(out, "tables"))]
     figures = []
     try:
-        figures.append(_heat_map(results, learners, os.path.join(out, "figures", "generalize_reward_difference.png")))
+        heat_map = os.path.join(out, "figures", f"generalize_reward_difference{suffix}.png")
+        figures.append(_heat_map(results, learners, heat_map))
     except Exception as err:  # noqa: BLE001 - the tables are written even if the figure fails
         failures.append(f"figure: {err}")
     if learners.get(LEARNER):

@@ -219,9 +219,14 @@ def _child_env(threads: int) -> dict[str, str]:
     return env
 
 
+#: the protocols' test layouts (docs/environment.md, "Protocol"): 20 episodes, seeds 1000-1019
+TEST_EPISODES, TEST_SEED = 20, 1000
+
+
 @dataclass(frozen=True)
 class EvalJob:
-    """Fly a trained model (or a planner) over ``episodes`` episodes of a scenario; cached as JSON."""
+    """Fly a trained model (or a planner) over ``episodes`` episodes of a scenario; cached as JSON, its file named
+    for the scenario (and for its layouts where they are not the test layouts)."""
 
     algo: str
     model_path: str | None  # None for a planner
@@ -240,7 +245,7 @@ class EvalJob:
     def prefix(self) -> str:
         who = self.algo if self.seed is None else f"{self.algo}_seed{self.seed}"
         what = "".join(f"_{k}{_file_value(v)}" for k, v in self.scenario) or "_default"
-        return os.path.join(self.out, "eval", who + what)
+        return os.path.join(self.out, "eval", who + what + layouts_suffix(self.episodes, self.eval_seed))
 
     def run(self) -> dict[str, Any]:
         """The evaluation's JSON (computed once; a later run reads the cached file)."""
@@ -253,7 +258,8 @@ class EvalJob:
         if os.path.isfile(path):
             with open(path) as f:
                 cached = json.load(f)
-            if cached.get("model_sha256") == digest:  # the same model: reuse (a retrained one is evaluated again)
+            same_layouts = (cached.get("episodes"), cached.get("seed")) == (self.episodes, self.eval_seed)
+            if cached.get("model_sha256") == digest and same_layouts:  # a retrained model is evaluated again
                 return cached
         policy, env_kwargs = load_policy(self.algo, self.model_path, dict(self.scenario), seed=self.eval_seed)
         results = fly(policy, env_kwargs, self.episodes, self.eval_seed)
@@ -263,6 +269,12 @@ class EvalJob:
         write_evaluation(self.prefix, results, meta)
         with open(path) as f:
             return json.load(f)
+
+
+def layouts_suffix(episodes: int, eval_seed: int) -> str:
+    """What a file of ``episodes`` layouts from ``eval_seed`` adds to its name: nothing for the test layouts, so that
+    other layouts are kept beside them, never in their place."""
+    return "" if (episodes, eval_seed) == (TEST_EPISODES, TEST_SEED) else f"_{episodes}episodes_from{eval_seed}"
 
 
 def _file_value(value: Any) -> str:

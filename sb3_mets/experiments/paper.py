@@ -24,7 +24,7 @@ from sb3_mets.cli import CLIError
 from sb3_mets.common.records.io import append_json, read_json_list, write_json, write_text
 from sb3_mets.envs import METSConfig
 from sb3_mets.experiments.figures import FIG9_METRICS, plot_curves, plot_decision_times, plot_snapshots
-from sb3_mets.experiments.jobs import TrainJob, file_sha256, run_jobs
+from sb3_mets.experiments.jobs import TEST_EPISODES, TEST_SEED, TrainJob, file_sha256, run_jobs
 from sb3_mets.experiments.paper_tables import Evaluations, paper_tables
 from sb3_mets.experiments.tables import Table, label, labels
 
@@ -44,8 +44,8 @@ def run_paper(
     seeds: list[int] | None = None,
     algos: list[str] | None = None,
     planners: list[str] | None = None,
-    episodes: int = 20,
-    eval_seed: int = 1000,
+    episodes: int = TEST_EPISODES,
+    eval_seed: int = TEST_SEED,
     workers: int = 1,
     eval_freq: int | None = None,
     eval_episodes: int = 5,
