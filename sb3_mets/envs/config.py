@@ -74,6 +74,7 @@ class METSConfig:
     ego_scales: tuple[int, ...] = (1, 3, 9)
     ego_plan: bool = False
     ego_agent_state: bool = False
+    ego_escape_cue: bool = False
     scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
@@ -198,7 +199,7 @@ class METSConfig:
         for key in ("r_first", "r_again", "r_collision"):
             if not _is_real(getattr(self, key)):
                 self._fail(key, "a number")
-        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise", "ego_plan", "ego_agent_state"):
+        for key in ("gcla", "privileged_state", "agent_id", "sensor_noise", "ego_plan", "ego_agent_state", "ego_escape_cue"):
             if not isinstance(getattr(self, key), bool):
                 self._fail(key, "True or False")
         if self.obs_type not in OBS_TYPES:
@@ -217,6 +218,11 @@ class METSConfig:
             raise ValueError(
                 f"METS config: scenario_ranges needs an observation of one shape for every scenario; obs_type="
                 f"{self.obs_type!r} is invalid with it; allowed: 'ego', 'ego_dict'."
+            )
+        if self.ego_escape_cue and self.obs_type not in ("ego", "ego_dict"):
+            raise ValueError(
+                f"METS config: ego_escape_cue is a part of the ego observation; obs_type={self.obs_type!r} is invalid "
+                "with it; allowed: 'ego', 'ego_dict'."
             )
         if not (_is_int(self.ego_canvas) and self.ego_canvas >= 3 and self.ego_canvas % 2 == 1):
             self._fail("ego_canvas", "an odd integer >= 3 (blocks per side, the UAV in the centre one)")

@@ -23,6 +23,7 @@ from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.draws import StepDraws
 from sb3_mets.envs.ego import EgoLayout, ego_observations, map_table, team_map
+from sb3_mets.envs.escape_cue import EscapeCue
 from sb3_mets.envs.geometry import ACTION_DELTAS, ACTION_NAMES, ESCAPE_DELTAS, GridGeometry, zone_matrix
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
@@ -120,6 +121,8 @@ class METSCore:
         self.step_info_gain = np.zeros(B)
         self._own_split = cfg.reward_split == "own"
         self._team_share = float(cfg.team_share)
+        #: with ``ego_escape_cue``, where vanished targets may stand (docs/environment.md, "The escape cue")
+        self.escape_cue = EscapeCue(g, B, cfg.confirm_threshold, cfg.escape_cells) if cfg.ego_escape_cue else None
         self.uav_reward = np.zeros((B, U))  # the UAVs' shares of the last step's reward, with reward_split "own"
 
         self._row_start = g.row_starts(B)
@@ -164,6 +167,8 @@ class METSCore:
         self.t[idx] = 0
         self.total_entropy[idx] = self.tepm.total_entropy()[idx]
         self.tally.reset(idx)
+        if self.escape_cue is not None:
+            self.escape_cue.reset(idx)
 
     def place(self, i: int, *, obstacles=None, targets=None, uavs=None) -> None:
         """Lay out copy ``i`` by hand (for crafted scenarios, tests and tools), after :meth:`reset`.
@@ -206,7 +211,11 @@ class METSCore:
         ascended = self._local_ascent()
         discs = self.geometry.scan_disc[self.uav_cell] + self._row_start[:, :, None] if self._own_split else None
         h_before = self.tepm.entropy.reshape(-1)[discs] if self._own_split else None
+        cue_cells = self.geometry.scan_disc[self.uav_cell].reshape(len(a), -1) if self.escape_cue is not None else None
+        cue_before = np.take_along_axis(self.tepm.belief, cue_cells, axis=1) if cue_cells is not None else None
         scanned = self._scan(draws[:, : U * D])
+        if cue_cells is not None:
+            self.escape_cue.record_scans(self.t, cue_cells, cue_before, np.take_along_axis(self.tepm.belief, cue_cells, 1))
         n_first, n_again, n_false, n_before = self._events(scanned, ascended)
         if self._own_split:  # the UAVs' shares read the targets' cells before they move
             self.uav_reward = self._shares(discs, h_before, collisions)

@@ -18,6 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sb3_mets.envs.escape_cue import CUE_PARTS
+
 __all__ = ["EgoLayout", "ego_observations", "map_table", "team_map", "PLANES", "SCALARS", "TEAM_PLANES", "PLAN_PARTS"]
 
 #: per scale, the mean over each block of: b, H(b) (bits), known obstacles, cells scanned this episode, cells on
@@ -41,18 +43,21 @@ TEAM_PLANES = ("belief", "entropy", "known_obstacles", "scanned", "on_map", "uav
 @dataclass(frozen=True)
 class EgoLayout:
     """The parts of the ego observation: ``planes`` (scales × PLANES × canvas × canvas, scale-major), then
-    ``scalars`` (SCALARS), then with ``plan`` the team plan's ``plan`` (PLAN_PARTS × 9 moves, part-major)."""
+    ``scalars`` (SCALARS), then with ``plan`` the team plan's ``plan`` (PLAN_PARTS × 9 moves, part-major), then
+    with ``escape`` the escape cue's ``escape`` (CUE_PARTS × 9 moves, part-major)."""
 
     canvas: int
     scales: tuple[int, ...]
     plan: bool = False
     #: ``"ego_dict"``'s state: the team map, then (``ego_agent_state``) the UAV's own ego observation
     agent_state: bool = False
+    escape: bool = False
 
     @classmethod
     def of(cls, config) -> EgoLayout:
         scales = tuple(int(s) for s in config.ego_scales)
-        return cls(int(config.ego_canvas), scales, bool(config.ego_plan), bool(config.ego_agent_state))
+        flags = bool(config.ego_plan), bool(config.ego_agent_state), bool(config.ego_escape_cue)
+        return cls(int(config.ego_canvas), scales, *flags)
 
     @property
     def plane_shape(self) -> tuple[int, int, int]:
@@ -62,7 +67,7 @@ class EgoLayout:
     @property
     def size(self) -> int:
         c, h, w = self.plane_shape
-        return c * h * w + len(SCALARS) + self.plan * 9 * len(PLAN_PARTS)
+        return c * h * w + len(SCALARS) + self.plan * 9 * len(PLAN_PARTS) + self.escape * 9 * len(CUE_PARTS)
 
     @property
     def team_size(self) -> int:
@@ -77,8 +82,12 @@ class EgoLayout:
     def slices(self) -> dict[str, slice]:
         n = int(np.prod(self.plane_shape))
         parts = {"planes": slice(0, n), "scalars": slice(n, n + len(SCALARS))}
+        end = n + len(SCALARS)
         if self.plan:
-            parts["plan"] = slice(n + len(SCALARS), self.size)
+            parts["plan"] = slice(end, end + 9 * len(PLAN_PARTS))
+            end += 9 * len(PLAN_PARTS)
+        if self.escape:
+            parts["escape"] = slice(end, self.size)
         return parts
 
     def as_dict(self) -> dict[str, list[int]]:
@@ -195,4 +204,6 @@ def ego_observations(core, layout: EgoLayout, table: np.ndarray | None = None) -
     parts = [out.reshape(B, U, -1), team, rank]
     if layout.plan:
         parts.append(plan_features(core.team_plan(), core.geometry.scan_disc.shape[1]))
+    if layout.escape:
+        parts.append(core.escape_cue.features(core.t, core.uav_cell))
     return np.concatenate(parts, axis=2)

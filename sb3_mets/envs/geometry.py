@@ -30,6 +30,11 @@ def square_offsets(half: int) -> np.ndarray:
     return np.array([(dx, dy) for dx in range(-half, half + 1) for dy in range(-half, half + 1)])
 
 
+def ray_offsets(length: int) -> np.ndarray:
+    """(dx, dy) of the cells 1 to ``length`` steps along each of the eight escape directions, direction-major."""
+    return np.array([k * d for d in ESCAPE_DELTAS for k in range(1, length + 1)], dtype=np.int64).reshape(-1, 2)
+
+
 def zone_matrix(nx: int, ny: int) -> np.ndarray:
     """The GCLA global TEPM convolution (§3.2.2, Fig. 6) as a (cells, 9) averaging matrix.
 
@@ -67,6 +72,8 @@ class GridGeometry:
         self.safety_disc = self._table(disc_offsets(config.d_safe))
         self.alert_disc = self._table(disc_offsets(config.target_alert_radius))
         self.ascent_area = self._table(square_offsets(config.escape_cells))
+        #: every cell's eight escape rays, 1 to n_c cells along each move (the escape cue's candidates)
+        self.escape_rays = self._table(ray_offsets(config.escape_cells))
         mx = np.clip(xs[:, None] + ACTION_DELTAS[None, :, 0], 0, nx - 1)
         my = np.clip(ys[:, None] + ACTION_DELTAS[None, :, 1], 0, ny - 1)
         self.move = (mx * ny + my).astype(np.int64)

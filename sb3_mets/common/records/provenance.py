@@ -37,7 +37,7 @@ ALGO_RECORD = "sb3_mets_algo"
 #: scenario keys that set the size or meaning of the observation: a model acts only where they are its own
 SHAPE_KEYS = ("grid_size", "n_uavs", "obstacle_radius", "gcla", "agent_id", "obs_type", "privileged_state")
 #: those of the ego observation (docs/environment.md, "The ego observation"), whose shape no team or map changes
-EGO_SHAPE_KEYS = ("obs_type", "ego_canvas", "ego_scales", "ego_plan", "ego_agent_state", "gcla")
+EGO_SHAPE_KEYS = ("obs_type", "ego_canvas", "ego_scales", "ego_plan", "ego_agent_state", "ego_escape_cue", "gcla")
 
 
 class WrongModelError(ValueError):
