@@ -209,13 +209,18 @@ class METSCore:
         self.t += 1
         collisions = self._move(a)
         ascended = self._local_ascent()
-        discs = self.geometry.scan_disc[self.uav_cell] + self._row_start[:, :, None] if self._own_split else None
+        cue = self.escape_cue
+        # the scans' flat cells (n_copies, n_uavs, disc), where the shares or the cue read them before the scans
+        discs = (
+            self.geometry.scan_disc[self.uav_cell] + self._row_start[:, :, None]
+            if self._own_split or cue is not None
+            else None
+        )
         h_before = self.tepm.entropy.reshape(-1)[discs] if self._own_split else None
-        cue_cells = self.geometry.scan_disc[self.uav_cell].reshape(len(a), -1) if self.escape_cue is not None else None
-        cue_before = np.take_along_axis(self.tepm.belief, cue_cells, axis=1) if cue_cells is not None else None
+        b_before = self.tepm.flat[discs] if cue is not None else None
         scanned = self._scan(draws[:, : U * D])
-        if cue_cells is not None:
-            self.escape_cue.record_scans(self.t, cue_cells, cue_before, np.take_along_axis(self.tepm.belief, cue_cells, 1))
+        if cue is not None:
+            cue.record_scans(self.t, discs, b_before, self.tepm.flat[discs])
         n_first, n_again, n_false, n_before = self._events(scanned, ascended)
         if self._own_split:  # the UAVs' shares read the targets' cells before they move
             self.uav_reward = self._shares(discs, h_before, collisions)

@@ -43,13 +43,13 @@ class EscapeCue:
         self.scanned_at[idx] = -1
 
     def record_scans(self, t: np.ndarray, cells: np.ndarray, before: np.ndarray, after: np.ndarray) -> None:
-        """After the scans of step ``t`` (n_copies,): ``cells`` (n_copies, k) the flat cells scanned (within each
-        copy's row), ``before`` and ``after`` their b around the scans."""
-        rows = np.broadcast_to(np.arange(len(cells))[:, None], cells.shape)
-        step = np.broadcast_to(t[:, None], cells.shape)
-        self.scanned_at[rows, cells] = step
-        gone = (before > self.eps) & (after <= self.eps) & (cells != self.geometry.sink)
-        self.vanished_at[rows[gone], cells[gone]] = step[gone]
+        """After the scans of step ``t`` (n_copies,): ``cells`` (n_copies, ...) the cells scanned, flat over the
+        copies' rows (``cell + row start``, as the core addresses them), ``before`` and ``after`` their b around
+        the scans."""
+        step = np.broadcast_to(t.reshape(-1, *[1] * (cells.ndim - 1)), cells.shape)
+        self.scanned_at.reshape(-1)[cells] = step
+        gone = (before > self.eps) & (after <= self.eps) & (cells % self.scanned_at.shape[1] != self.geometry.sink)
+        self.vanished_at.reshape(-1)[cells[gone]] = step[gone]
 
     def candidates(self, t: np.ndarray) -> np.ndarray:
         """(n_copies, cells + 1) bool: the cells where a target that vanished may stand now (the sink never)."""

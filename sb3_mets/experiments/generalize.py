@@ -107,7 +107,7 @@ def run_generalize(
     if train:
         report(f"{len(jobs)} trainings of {LEARNER}, {budget} agent-steps each, into {out}/runs")
         _, failures = run_jobs(jobs, workers, None, report)
-    jobs = [j for j in jobs if j.is_done() and j.trained_budget() == budget]  # the finished ones of this budget
+    jobs = [j for j in jobs if j.is_done_at_budget()]
     for job in jobs:
         job.link_zoo_run()
     learners = {LEARNER: jobs}

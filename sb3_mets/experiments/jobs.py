@@ -106,6 +106,10 @@ class TrainJob:
             command = json.load(f)["command"]
         return int(command[command.index("-n") + 1]) if "-n" in command else None
 
+    def is_done_at_budget(self) -> bool:
+        """Finished, and trained with this job's budget (a finished run of another budget is not this job's)."""
+        return self.is_done() and self.trained_budget() == self.budget
+
     def is_resumable(self) -> bool:
         """An unfinished training that saved its model and its run's flags (what ``--resume`` continues)."""
         return os.path.isfile(self.model_path) and os.path.isfile(os.path.join(self.run_dir, ENV_ID, "args.yml"))

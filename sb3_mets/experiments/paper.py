@@ -93,12 +93,12 @@ def run_paper(
     else:
         failures, unfinished = [], []
         for job in jobs:
-            if job.is_done() and job.trained_budget() == budget:
+            if job.is_done_at_budget():
                 job.link_zoo_run()
             else:
                 unfinished.append(f"{job.algo} seed {job.seed}")
         report(f"no training (--no-train); not finished (at this budget), left out: {', '.join(unfinished) or 'none'}")
-    done = {a: [j for j in jobs if j.algo == a and j.is_done() and j.trained_budget() == budget] for a in algos}
+    done = {a: [j for j in jobs if j.algo == a and j.is_done_at_budget()] for a in algos}
     if others:
         done |= _other_learners(out, algos, seeds, budget, freq, eval_episodes, tuple(params or ()))
     ev = Evaluations(done, seeds, episodes, eval_seed, out)
@@ -150,7 +150,7 @@ def _other_learners(out, algos, seeds, budget, eval_freq, eval_episodes, params)
     found = {}
     for algo in sorted(set(ALGOS) - set(algos)):
         jobs = [TrainJob(algo, s, budget, out, eval_freq, eval_episodes, params) for s in seeds]
-        jobs = [j for j in jobs if j.is_done() and j.trained_budget() == budget]
+        jobs = [j for j in jobs if j.is_done_at_budget()]
         if jobs:
             found[algo] = jobs
     return found
