@@ -19,6 +19,8 @@ SCENARIOS = [
     {"n_uavs": 8, "grid_size": (40, 40), "n_targets": 40, "n_obstacles": 60, "max_steps": 100},
     {"n_uavs": 2, "grid_size": (15, 15), "n_targets": 6, "n_obstacles": 8},
     {"n_uavs": 4, "grid_size": (9, 13), "base": (4, 6)},
+    {"n_uavs": 6, "plan_sighting_bonus": 5.0},
+    {"n_uavs": 3, "grid_size": (30, 30), "n_targets": 22, "plan_sighting_bonus": 2.0, "gcla": True},
 ]
 
 

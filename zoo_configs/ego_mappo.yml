@@ -3,7 +3,8 @@
 # scenario_ranges (docs/environment.md, "Scenario ranges"): the env copies take the team sizes 2..8 in turn, and the
 # copies of a size draw their map side (15..40, with the paper's densities of targets and obstacles and its steps
 # per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. The actor also reads the
-# team plan (ego_plan: the greedy planner's scores of its nine moves, docs/environment.md, "The team's plan"). Before
+# team plan (ego_plan: the greedy planner's scores of its nine moves, docs/environment.md, "The team's plan"), which
+# follows the sightings (plan_sighting_bonus 5: a cell whose b rose at its last change is worth 5 bits more). Before
 # PPO it imitates the planner (105,000 agent-steps on top of n_timesteps, the target smoothed by 0.1), then 5
 # rollouts train the critic alone; PPO then keeps a light imitation term (imitation_coef 0.005) beside Eq. 17, each
 # UAV learning from its share of the reward (reward_split own). Its evaluations during training fly the default
@@ -40,6 +41,7 @@ default: &default
     ego_plan: true          # the team plan's scores of the nine moves in the observation
     ego_agent_state: true   # the critic's state: the team map and the UAV's own ego observation
     reward_split: own       # each UAV learns from its share of the reward
+    plan_sighting_bonus: 5  # the plan (and the imitation's labels) go for the sightings
     scenario_ranges:
       n_uavs: [2, 8]
       map_side: [15, 40]

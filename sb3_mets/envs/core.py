@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.draws import StepDraws
 from sb3_mets.envs.ego import EgoLayout, ego_observations, map_table, team_map
@@ -27,9 +26,10 @@ from sb3_mets.envs.escape_cue import EscapeCue
 from sb3_mets.envs.geometry import ACTION_DELTAS, ACTION_NAMES, ESCAPE_DELTAS, GridGeometry, zone_matrix
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
+from sb3_mets.envs.sightings import Sightings
 from sb3_mets.envs.tally import EpisodeTally
 from sb3_mets.envs.targets import ESCAPING, STATIONARY, EscapeTargets
-from sb3_mets.envs.team_plan import TeamPlan, plan_in_turns
+from sb3_mets.envs.team_plan import TeamPlan, plan_in_turns, plan_values
 from sb3_mets.envs.tepm import TEPM
 
 __all__ = [
@@ -123,6 +123,8 @@ class METSCore:
         self._team_share = float(cfg.team_share)
         #: with ``ego_escape_cue``, where vanished targets may stand (docs/environment.md, "The escape cue")
         self.escape_cue = EscapeCue(g, B, cfg.confirm_threshold, cfg.escape_cells) if cfg.ego_escape_cue else None
+        #: with ``plan_sighting_bonus``, the team plan's sightings (docs/environment.md, "The team's plan")
+        self.sightings = Sightings(B, g.n_cells, cfg.confirm_threshold) if cfg.plan_sighting_bonus else None
         self.uav_reward = np.zeros((B, U))  # the UAVs' shares of the last step's reward, with reward_split "own"
 
         self._row_start = g.row_starts(B)
@@ -169,6 +171,8 @@ class METSCore:
         self.tally.reset(idx)
         if self.escape_cue is not None:
             self.escape_cue.reset(idx)
+        if self.sightings is not None:
+            self.sightings.reset(idx, self.tepm.belief32[:, : self.n_cells])
 
     def place(self, i: int, *, obstacles=None, targets=None, uavs=None) -> None:
         """Lay out copy ``i`` by hand (for crafted scenarios, tests and tools), after :meth:`reset`.
@@ -240,6 +244,8 @@ class METSCore:
         tally.false_alarms += n_false
         tally.first_before_escape += n_before
         tally.escapes += escapes
+        if self.sightings is not None:
+            self.sightings.update(self.tepm.belief32[:, : self.n_cells])
         return reward, self.t >= self.config.max_steps
 
     def _move(self, actions: np.ndarray) -> np.ndarray:
@@ -428,10 +434,10 @@ class METSCore:
     def team_plan(self) -> TeamPlan:
         """The greedy planner's plan of every team now (:func:`~sb3_mets.envs.team_plan.plan_in_turns`): the UAVs
         in index order, a move unsafe where it ends within ``d_safe`` of a known obstacle, H(b) of the belief as
-        the observations carry it (so that the planned moves are the planner's on the flat observation)."""
-        B, C = self.n_copies, self.n_cells
-        h = np.zeros((B, C + 1))
-        h[:, :C] = entropy(self.tepm.belief32[:, :C].astype(np.float64))
+        the observations carry it and the sightings (so that the planned moves are the planner's on the flat
+        observation)."""
+        sighted = None if self.sightings is None else self.sightings.cells()
+        h = plan_values(self.tepm.belief32[:, : self.n_cells], sighted, self.config.plan_sighting_bonus)
         unsafe = self._unsafe_moves()
         return plan_in_turns(h, self.uav_xy, unsafe, self.geometry.scan_disc, self.geometry.cell_xy, (self.nx, self.ny))
 

@@ -1,7 +1,8 @@
 """The team's greedy plan (docs/environment.md, "The team's plan"): the greedy entropy planner's scoring of every
 move of every UAV of a team, the UAVs taken in turn.
 
-A move's score is the entropy its sensor footprint would remove (``gain``, bits), less a tie-breaking
+A move's score is the entropy its sensor footprint would remove (``gain``, bits; with ``plan_sighting_bonus`` each
+sighting in it, :mod:`~sb3_mets.envs.sightings`, adds that many bits), less a tie-breaking
 ``DISTANCE_WEIGHT`` bits per cell of distance from the move's cell to the nearest cell still worth scanning (more
 than ``UNEXPLORED`` bits), less ``UNSAFE_PENALTY`` where the move ends within ``d_safe`` of a known obstacle. The
 UAVs of a team plan in turn, each taking its best move: the cells a UAV will scan count as explored for the UAVs
@@ -17,9 +18,19 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.geometry import ACTION_DELTAS
 
-__all__ = ["TeamPlan", "plan_in_turns", "next_cells", "nearest_distance", "DISTANCE_WEIGHT", "UNEXPLORED", "UNSAFE_PENALTY"]
+__all__ = [
+    "TeamPlan",
+    "plan_values",
+    "plan_in_turns",
+    "next_cells",
+    "nearest_distance",
+    "DISTANCE_WEIGHT",
+    "UNEXPLORED",
+    "UNSAFE_PENALTY",
+]
 
 UNSAFE_PENALTY = 1e3
 DISTANCE_WEIGHT = 1e-2  # bits per cell of distance: only breaks ties between equal gains
@@ -36,6 +47,17 @@ class TeamPlan:
     moves: np.ndarray
     gain: np.ndarray
     distance: np.ndarray
+
+
+def plan_values(belief: np.ndarray, sighted: np.ndarray | None, bonus: float) -> np.ndarray:
+    """(n, C + 1) what scanning each cell is worth to the plan, in bits: H(b) of the belief maps ``belief`` (n, C),
+    plus ``bonus`` at the ``sighted`` cells (n, C) bool, or None); the sink (index C) 0."""
+    n, C = belief.shape
+    h = np.zeros((n, C + 1))
+    h[:, :C] = entropy(belief.astype(np.float64))
+    if sighted is not None and bonus:
+        h[:, :C] += bonus * sighted
+    return h
 
 
 def next_cells(own: np.ndarray, grid_size: tuple[int, int]) -> np.ndarray:
@@ -73,7 +95,8 @@ def plan_in_turns(
 ) -> TeamPlan:
     """Plan ``n`` teams in turn.
 
-    :param h: (n, C + 1) each cell's entropy H(b) in bits, the sink (index C) 0; not changed
+    :param h: (n, C + 1) what scanning each cell is worth in bits (:func:`plan_values`), the sink (index C) 0; not
+        changed
     :param own: (n, U, 2) the UAVs' cells, in turn order
     :param unsafe: (n, U, 9) whether each move ends within ``d_safe`` of a known obstacle
     :param disc: (C, D) every cell's sensor footprint (flat cells, the sink off the map)

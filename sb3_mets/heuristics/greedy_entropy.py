@@ -4,7 +4,9 @@ is left to learn.
 
 UAVs of one env copy plan in agent order: the cells a UAV will scan are counted as explored for the UAVs
 after it, so the team spreads out instead of flying as one. The scoring is the team plan's
-(:func:`~sb3_mets.envs.team_plan.plan_in_turns`), which the ego observation's plan part reads too.
+(:func:`~sb3_mets.envs.team_plan.plan_in_turns`), which the ego observation's plan part reads too; with
+``plan_sighting_bonus`` the planner follows the sightings (:mod:`~sb3_mets.envs.sightings`) from one observation
+to the next, as the core does.
 """
 
 from __future__ import annotations
@@ -13,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.envs.belief import entropy
 from sb3_mets.envs.geometry import GridGeometry
-from sb3_mets.envs.team_plan import next_cells, plan_in_turns
+from sb3_mets.envs.sightings import Sightings
+from sb3_mets.envs.team_plan import next_cells, plan_in_turns, plan_values
 from sb3_mets.heuristics.base import HeuristicPolicy
 
 __all__ = ["GreedyEntropy"]
@@ -34,6 +36,27 @@ class GreedyEntropy(HeuristicPolicy):
         self._xy = geometry.cell_xy
         self._half = cfg.obstacle_radius
         self._win = 2 * cfg.obstacle_radius + 1
+        self._sightings: Sightings | None = None  # with plan_sighting_bonus: per copy, from its observations
+        self._starts: np.ndarray | None = None
+
+    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
+        self._starts = None if episode_start is None else np.asarray(episode_start, dtype=bool)
+        return super().predict(observation, state, episode_start, deterministic)
+
+    def _sighted(self, belief: np.ndarray) -> np.ndarray | None:
+        """The sightings of the copies whose belief maps are ``belief`` (n, C), followed since the last call;
+        a copy starts again at its episode's start (``episode_start`` of its first UAV)."""
+        if not self.config.plan_sighting_bonus:
+            return None
+        n = len(belief)
+        if self._sightings is None or len(self._sightings.last) != n:
+            self._sightings = Sightings(n, belief.shape[1], self.config.confirm_threshold)
+            starts = np.ones(n, dtype=bool)
+        else:
+            starts = np.zeros(n, dtype=bool) if self._starts is None else self._starts[:: self.n_uavs]
+            self._sightings.update(np.where(starts[:, None], self._sightings.last, belief))
+        self._sightings.reset(np.flatnonzero(starts), belief)
+        return self._sightings.cells()
 
     def _act(self, flat: np.ndarray) -> np.ndarray:
         cfg, U = self.config, self.n_uavs
@@ -42,7 +65,8 @@ class GreedyEntropy(HeuristicPolicy):
         teams = flat.reshape(-1, U, flat.shape[1])
         n = len(teams)
         own = self._cells(flat, "own_cell").reshape(n, U, 2)
-        h = np.append(entropy(teams[:, 0, self.layout["belief"]]), np.zeros((n, 1)), axis=1)  # (n, C + 1), sink 0
+        belief = teams[:, 0, self.layout["belief"]].astype(np.float32)  # as the core keeps it
+        h = plan_values(belief, self._sighted(belief), cfg.plan_sighting_bonus)  # (n, C + 1), sink 0
         lsfv = teams[:, :, self.layout["lsfv"]].reshape(n, U, self._win, self._win)
         nxt = next_cells(own, cfg.grid_size)
         unsafe = self._unsafe(lsfv.reshape(n * U, self._win, self._win), own.reshape(-1, 2), nxt.reshape(-1, 9, 2))

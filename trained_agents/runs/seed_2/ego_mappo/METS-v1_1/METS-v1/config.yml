@@ -20,6 +20,7 @@
       ego_plan: true
       gcla: false
       obs_type: ego_dict
+      plan_sighting_bonus: 5
       reward_split: own
       scenario_ranges:
         map_side:

@@ -1,0 +1,91 @@
+"""The team plan's sightings (docs/environment.md, "The team's plan"): cells whose b rose at its last change and is
+at most ε, worth ``plan_sighting_bonus`` bits more to the plan and to the greedy planner."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sb3_mets.envs import METSConfig
+from sb3_mets.envs.belief import entropy
+from sb3_mets.envs.core import METSCore
+from sb3_mets.envs.sightings import Sightings
+from sb3_mets.envs.vec_env import build_vec_env
+from sb3_mets.heuristics import GreedyEntropy
+
+STAY = 8
+
+
+def test_a_sighting_is_a_rise_at_the_last_change_below_the_threshold():
+    s = Sightings(1, 4, confirm_threshold=0.85)
+    s.reset(np.array([0]), np.array([[0.5, 0.5, 0.5, 0.5]], dtype=np.float32))
+    assert not s.cells().any()
+    s.update(np.array([[0.1, 0.9, 0.5, 0.5]], dtype=np.float32))  # fell; rose above ε (a search); unchanged
+    np.testing.assert_array_equal(s.cells(), [[False, False, False, False]])
+    s.update(np.array([[0.5, 0.9, 0.5, 0.5]], dtype=np.float32))  # rose below ε; the others unchanged
+    np.testing.assert_array_equal(s.cells(), [[True, False, False, False]])
+    s.update(np.array([[0.5, 0.5, 0.5, 0.5]], dtype=np.float32))  # unchanged: still sighted; the second fell
+    np.testing.assert_array_equal(s.cells(), [[True, False, False, False]])
+    s.update(np.array([[0.1, 0.5, 0.5, 0.5]], dtype=np.float32))  # an empty report lowers it again
+    assert not s.cells().any()
+
+
+def _core(bonus: float) -> METSCore:
+    cfg = METSConfig(grid_size=(10, 10), n_uavs=1, n_targets=1, n_obstacles=0, escape_attempts=0, plan_sighting_bonus=bonus)
+    core = METSCore(cfg, 1)
+    core.seed([0])
+    core.reset()
+    core.place(0, targets=[(9, 9)], uavs=[(2, 2)])
+    return core
+
+
+def test_a_target_in_a_cell_seen_empty_is_sighted_and_worth_the_bonus():
+    core = _core(5.0)
+    cell = core.geometry.cells([(2, 2)], "cell")[0]
+    core.step([[STAY]])  # the disc around (2, 2) is seen empty
+    assert core.tepm.belief[0, cell] == pytest.approx(0.1)
+    core.place(0, targets=[(2, 2)])  # a target stands in a cell seen empty, as after an escape
+    core.step([[STAY]])  # its "target" report raises b to 0.5, below ε: no search yet, a sighting
+    assert core.tepm.belief[0, cell] == pytest.approx(0.5)
+    assert core.tally.first[0] == 0
+    np.testing.assert_array_equal(np.flatnonzero(core.sightings.cells()[0]), [cell])
+    plan = core.team_plan()
+    disc = core.geometry.scan_disc[cell]
+    bits = entropy(core.tepm.belief32[0].astype(np.float64))[disc[disc < core.n_cells]].sum()
+    assert plan.gain[0, 0, STAY] == pytest.approx(bits + 5.0, rel=1e-6)
+    core.step([[STAY]])  # b 0.9 > ε: searched, no longer a sighting
+    assert core.tally.first[0] == 1
+    assert not core.sightings.cells().any()
+
+
+def test_without_the_bonus_the_core_keeps_no_sightings():
+    core = _core(0.0)
+    assert core.sightings is None
+    core.step([[STAY]])
+    plan = core.team_plan()
+    h = entropy(core.tepm.belief32[0].astype(np.float64))
+    disc = core.geometry.scan_disc[core.uav_cell[0, 0]]
+    assert plan.gain[0, 0, STAY] == pytest.approx(h[disc[disc < core.n_cells]].sum(), rel=1e-6)
+
+
+@pytest.mark.parametrize("bad", [-1.0, "5", None])
+def test_a_bad_bonus_is_refused_naming_the_key(bad):
+    with pytest.raises(ValueError, match="plan_sighting_bonus"):
+        METSConfig(plan_sighting_bonus=bad)
+
+
+def test_the_planner_follows_the_sightings_across_the_vecenvs_resets():
+    """On the VecEnv, whose copies start again as their episodes end, the planner's moves from its observations
+    stay the core's plan: it starts its sightings again where ``episode_start`` says so."""
+    venv = build_vec_env(2, seed=3, monitor=False, n_uavs=4, max_steps=12, plan_sighting_bonus=5.0)
+    planner = GreedyEntropy(venv)
+    core = venv.core
+    obs, starts = venv.reset(), np.ones(venv.num_envs, dtype=bool)
+    sighted = 0
+    for _ in range(30):  # two resets of each copy
+        actions, _ = planner.predict(obs, episode_start=starts)
+        np.testing.assert_array_equal(actions.reshape(2, 4), core.team_plan().moves)
+        sighted += int(core.sightings.cells().sum())
+        obs, _, starts, _ = venv.step(actions)
+    venv.close()
+    assert sighted > 0  # the flights made sightings for the comparison to cover
