@@ -74,10 +74,11 @@ def test_a_bad_bonus_is_refused_naming_the_key(bad):
         METSConfig(plan_sighting_bonus=bad)
 
 
-def test_the_planner_follows_the_sightings_across_the_vecenvs_resets():
+@pytest.mark.parametrize("bonus", [{"plan_sighting_bonus": 5.0}, {"plan_sighting_bonus": 5.0, "plan_escape_bonus": 1.0}])
+def test_the_planner_follows_the_sightings_across_the_vecenvs_resets(bonus):
     """On the VecEnv, whose copies start again as their episodes end, the planner's moves from its observations
-    stay the core's plan: it starts its sightings again where ``episode_start`` says so."""
-    venv = build_vec_env(2, seed=3, monitor=False, n_uavs=4, max_steps=12, plan_sighting_bonus=5.0)
+    stay the core's plan: it starts its sightings (and escape cue) again where ``episode_start`` says so."""
+    venv = build_vec_env(2, seed=3, monitor=False, n_uavs=4, max_steps=12, **bonus)
     planner = GreedyEntropy(venv)
     core = venv.core
     obs, starts = venv.reset(), np.ones(venv.num_envs, dtype=bool)
@@ -89,3 +90,37 @@ def test_the_planner_follows_the_sightings_across_the_vecenvs_resets():
         obs, _, starts, _ = venv.step(actions)
     venv.close()
     assert sighted > 0  # the flights made sightings for the comparison to cover
+
+
+def test_the_escape_bonus_adds_its_bits_at_the_cues_candidates():
+    """With ``plan_escape_bonus`` the core keeps the escape cue (without it in the observation), and a move's gain
+    is its footprint's entropy plus the bonus per candidate in it."""
+    cfg = METSConfig(n_uavs=4, plan_escape_bonus=0.5)
+    core = METSCore(cfg, 4)
+    core.seed([11, 12, 13, 14])
+    core.reset()
+    assert core.escape_cue is not None and core.sightings is None
+    seen = 0
+    for _ in range(cfg.max_steps - 1):
+        plan = core.team_plan()
+        cand = core.escape_cue.candidates(core.t)[:, : core.n_cells]
+        h = entropy(core.tepm.belief32[:, : core.n_cells].astype(np.float64))
+        i = int(np.argmax(cand.sum(axis=1)))  # the copy with the most candidates, its first UAV (planned first)
+        disc = core.geometry.scan_disc[core.geometry.move[core.uav_cell[i, 0]]]  # (9, D), off the map: the sink
+        on = disc < core.n_cells
+        cell = np.where(on, disc, 0)
+        expected = np.where(on, h[i][cell] + 0.5 * cand[i][cell], 0.0).sum(axis=1)
+        np.testing.assert_allclose(plan.gain[i, 0], expected, rtol=1e-6)
+        seen += int(cand.sum())
+        core.step(plan.moves)
+    assert seen > 0  # the flights made candidates for the comparison to cover
+
+
+def test_without_the_escape_bonus_or_the_cue_the_core_keeps_no_cue():
+    assert METSCore(METSConfig(), 1).escape_cue is None
+
+
+@pytest.mark.parametrize("bad", [-0.1, "1", None])
+def test_a_bad_escape_bonus_is_refused_naming_the_key(bad):
+    with pytest.raises(ValueError, match="plan_escape_bonus"):
+        METSConfig(plan_escape_bonus=bad)

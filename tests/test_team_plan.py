@@ -21,6 +21,8 @@ SCENARIOS = [
     {"n_uavs": 4, "grid_size": (9, 13), "base": (4, 6)},
     {"n_uavs": 6, "plan_sighting_bonus": 5.0},
     {"n_uavs": 3, "grid_size": (30, 30), "n_targets": 22, "plan_sighting_bonus": 2.0, "gcla": True},
+    {"n_uavs": 6, "plan_sighting_bonus": 5.0, "plan_escape_bonus": 0.25},
+    {"n_uavs": 4, "plan_escape_bonus": 1.0, "gcla": True},
 ]
 
 

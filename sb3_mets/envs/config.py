@@ -76,6 +76,7 @@ class METSConfig:
     ego_agent_state: bool = False
     ego_escape_cue: bool = False
     plan_sighting_bonus: float = 0.0
+    plan_escape_bonus: float = 0.0
     scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
@@ -217,6 +218,8 @@ class METSConfig:
             )
         if not (_is_real(self.plan_sighting_bonus) and self.plan_sighting_bonus >= 0.0):
             self._fail("plan_sighting_bonus", "a number >= 0 (bits the team plan adds to a sighted cell)")
+        if not (_is_real(self.plan_escape_bonus) and self.plan_escape_bonus >= 0.0):
+            self._fail("plan_escape_bonus", "a number >= 0 (bits the team plan adds to an escape cue's candidate cell)")
         if self.scenario_ranges is not None and self.obs_type not in ("ego", "ego_dict"):
             raise ValueError(
                 f"METS config: scenario_ranges needs an observation of one shape for every scenario; obs_type="

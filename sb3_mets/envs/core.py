@@ -121,8 +121,10 @@ class METSCore:
         self.step_info_gain = np.zeros(B)
         self._own_split = cfg.reward_split == "own"
         self._team_share = float(cfg.team_share)
-        #: with ``ego_escape_cue``, where vanished targets may stand (docs/environment.md, "The escape cue")
-        self.escape_cue = EscapeCue(g, B, cfg.confirm_threshold, cfg.escape_cells) if cfg.ego_escape_cue else None
+        #: with ``ego_escape_cue`` or ``plan_escape_bonus``, where vanished targets may stand (docs/environment.md,
+        #: "The escape cue")
+        cued = cfg.ego_escape_cue or cfg.plan_escape_bonus
+        self.escape_cue = EscapeCue(g, B, cfg.confirm_threshold, cfg.escape_cells) if cued else None
         #: with ``plan_sighting_bonus``, the team plan's sightings (docs/environment.md, "The team's plan")
         self.sightings = Sightings(B, g.n_cells, cfg.confirm_threshold) if cfg.plan_sighting_bonus else None
         self.uav_reward = np.zeros((B, U))  # the UAVs' shares of the last step's reward, with reward_split "own"
@@ -212,7 +214,6 @@ class METSCore:
         U, D, T = self.n_uavs, self.disc_size, self.n_targets
         self.t += 1
         collisions = self._move(a)
-        ascended = self._local_ascent()
         cue = self.escape_cue
         # the scans' flat cells (n_copies, n_uavs, disc), where the shares or the cue read them before the scans
         discs = (
@@ -220,11 +221,13 @@ class METSCore:
             if self._own_split or cue is not None
             else None
         )
+        # the cue reads b as the last observation showed it (before the ascent), as a planner on the observations can
+        b_before = self.tepm.belief32.reshape(-1)[discs] if cue is not None else None
+        ascended = self._local_ascent()
         h_before = self.tepm.entropy.reshape(-1)[discs] if self._own_split else None
-        b_before = self.tepm.flat[discs] if cue is not None else None
         scanned = self._scan(draws[:, : U * D])
         if cue is not None:
-            cue.record_scans(self.t, discs, b_before, self.tepm.flat[discs])
+            cue.record_scans(self.t, discs, b_before, self.tepm.belief32.reshape(-1)[discs])
         n_first, n_again, n_false, n_before = self._events(scanned, ascended)
         if self._own_split:  # the UAVs' shares read the targets' cells before they move
             self.uav_reward = self._shares(discs, h_before, collisions)
@@ -437,7 +440,8 @@ class METSCore:
         the observations carry it and the sightings (so that the planned moves are the planner's on the flat
         observation)."""
         sighted = None if self.sightings is None else self.sightings.cells()
-        h = plan_values(self.tepm.belief32[:, : self.n_cells], sighted, self.config.plan_sighting_bonus)
+        cued = self.escape_cue.candidates(self.t)[:, : self.n_cells] if self.config.plan_escape_bonus else None
+        h = plan_values(self.tepm.belief32[:, : self.n_cells], self.config, sighted, cued)
         unsafe = self._unsafe_moves()
         return plan_in_turns(h, self.uav_xy, unsafe, self.geometry.scan_disc, self.geometry.cell_xy, (self.nx, self.ny))
 

@@ -2,7 +2,8 @@
 move of every UAV of a team, the UAVs taken in turn.
 
 A move's score is the entropy its sensor footprint would remove (``gain``, bits; with ``plan_sighting_bonus`` each
-sighting in it, :mod:`~sb3_mets.envs.sightings`, adds that many bits), less a tie-breaking
+sighting in it, :mod:`~sb3_mets.envs.sightings`, adds that many bits, and with ``plan_escape_bonus`` each candidate
+of the escape cue, :mod:`~sb3_mets.envs.escape_cue`), less a tie-breaking
 ``DISTANCE_WEIGHT`` bits per cell of distance from the move's cell to the nearest cell still worth scanning (more
 than ``UNEXPLORED`` bits), less ``UNSAFE_PENALTY`` where the move ends within ``d_safe`` of a known obstacle. The
 UAVs of a team plan in turn, each taking its best move: the cells a UAV will scan count as explored for the UAVs
@@ -49,14 +50,19 @@ class TeamPlan:
     distance: np.ndarray
 
 
-def plan_values(belief: np.ndarray, sighted: np.ndarray | None, bonus: float) -> np.ndarray:
+def plan_values(
+    belief: np.ndarray, config, sighted: np.ndarray | None = None, candidates: np.ndarray | None = None
+) -> np.ndarray:
     """(n, C + 1) what scanning each cell is worth to the plan, in bits: H(b) of the belief maps ``belief`` (n, C),
-    plus ``bonus`` at the ``sighted`` cells (n, C) bool, or None); the sink (index C) 0."""
+    plus ``config.plan_sighting_bonus`` at the ``sighted`` cells and ``config.plan_escape_bonus`` at the escape
+    cue's ``candidates`` (each (n, C) bool, or None); the sink (index C) 0."""
     n, C = belief.shape
     h = np.zeros((n, C + 1))
     h[:, :C] = entropy(belief.astype(np.float64))
-    if sighted is not None and bonus:
-        h[:, :C] += bonus * sighted
+    if sighted is not None and config.plan_sighting_bonus:
+        h[:, :C] += config.plan_sighting_bonus * sighted
+    if candidates is not None and config.plan_escape_bonus:
+        h[:, :C] += config.plan_escape_bonus * candidates
     return h
 
 

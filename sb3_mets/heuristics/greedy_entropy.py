@@ -5,8 +5,8 @@ is left to learn.
 UAVs of one env copy plan in agent order: the cells a UAV will scan are counted as explored for the UAVs
 after it, so the team spreads out instead of flying as one. The scoring is the team plan's
 (:func:`~sb3_mets.envs.team_plan.plan_in_turns`), which the ego observation's plan part reads too; with
-``plan_sighting_bonus`` the planner follows the sightings (:mod:`~sb3_mets.envs.sightings`) from one observation
-to the next, as the core does.
+``plan_sighting_bonus`` or ``plan_escape_bonus`` the planner follows the sightings or the escape cue from one
+observation to the next, as the core does (:class:`FollowedMaps`).
 """
 
 from __future__ import annotations
@@ -15,12 +15,59 @@ from typing import Any
 
 import numpy as np
 
+from sb3_mets.envs.escape_cue import EscapeCue
 from sb3_mets.envs.geometry import GridGeometry
 from sb3_mets.envs.sightings import Sightings
 from sb3_mets.envs.team_plan import next_cells, plan_in_turns, plan_values
 from sb3_mets.heuristics.base import HeuristicPolicy
 
-__all__ = ["GreedyEntropy"]
+__all__ = ["GreedyEntropy", "FollowedMaps"]
+
+
+class FollowedMaps:
+    """What the planner follows from one observation to the next, per env copy, as the core does: the sightings
+    (:mod:`~sb3_mets.envs.sightings`) and, with ``plan_escape_bonus``, the escape cue
+    (:mod:`~sb3_mets.envs.escape_cue`), whose scans are the discs of the UAVs' cells after each step.
+
+    :param belief: (n, C) the copies' belief maps at their episodes' start
+    """
+
+    def __init__(self, config, geometry: GridGeometry, belief: np.ndarray) -> None:
+        self.config, self.n = config, len(belief)
+        C = geometry.n_cells
+        self._disc = geometry.scan_disc
+        self._rows = np.arange(self.n)[:, None, None] * (C + 1)  # each copy's first flat cell (a sink per row)
+        self.sightings = Sightings(self.n, C, config.confirm_threshold)
+        cued = config.plan_escape_bonus
+        self.cue = EscapeCue(geometry, self.n, config.confirm_threshold, config.escape_cells) if cued else None
+        self.t = np.zeros(self.n, dtype=np.int64)
+        self.start(np.arange(self.n), belief)
+
+    def start(self, idx: np.ndarray, belief: np.ndarray) -> None:
+        """Copies ``idx`` start an episode with the belief maps ``belief``."""
+        self.sightings.reset(idx, belief)
+        self.t[idx] = 0
+        if self.cue is not None:
+            self.cue.reset(idx)
+
+    def step(self, moved: np.ndarray, belief: np.ndarray, uav_cells: np.ndarray) -> None:
+        """The copies ``moved`` (n,) bool took a step to the belief maps ``belief`` (n, C), their UAVs now on the
+        flat cells ``uav_cells`` (n, U)."""
+        self.t[moved] += 1
+        if self.cue is not None and moved.any():
+            cells = (self._disc[uav_cells] + self._rows)[moved]  # the step's scans, flat over the rows
+            pad = np.zeros((self.n, 1), dtype=np.float32)
+            before = np.append(self.sightings.last, pad, axis=1).reshape(-1)[cells]
+            after = np.append(belief, pad, axis=1).reshape(-1)[cells]
+            self.cue.record_scans(self.t[moved], cells, before, after)
+        self.sightings.update(np.where(moved[:, None], belief, self.sightings.last))
+
+    def now(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The sightings and the candidates now, each None without its bonus."""
+        sighted = self.sightings.cells() if self.config.plan_sighting_bonus else None
+        C = self.sightings.last.shape[1]
+        candidates = self.cue.candidates(self.t)[:, :C] if self.cue is not None else None
+        return sighted, candidates
 
 
 class GreedyEntropy(HeuristicPolicy):
@@ -36,27 +83,29 @@ class GreedyEntropy(HeuristicPolicy):
         self._xy = geometry.cell_xy
         self._half = cfg.obstacle_radius
         self._win = 2 * cfg.obstacle_radius + 1
-        self._sightings: Sightings | None = None  # with plan_sighting_bonus: per copy, from its observations
+        self._geometry = geometry
+        self._followed: FollowedMaps | None = None  # with the plan's bonuses: per copy, from its observations
         self._starts: np.ndarray | None = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         self._starts = None if episode_start is None else np.asarray(episode_start, dtype=bool)
         return super().predict(observation, state, episode_start, deterministic)
 
-    def _sighted(self, belief: np.ndarray) -> np.ndarray | None:
-        """The sightings of the copies whose belief maps are ``belief`` (n, C), followed since the last call;
+    def _follow(self, belief: np.ndarray, own: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """The sightings and the escape cue's candidates ((n, C) bool, or None without their bonus) of the copies
+        whose belief maps are ``belief`` (n, C) and UAV cells ``own`` (n, U, 2) now, followed since the last call;
         a copy starts again at its episode's start (``episode_start`` of its first UAV)."""
-        if not self.config.plan_sighting_bonus:
-            return None
+        cfg = self.config
+        if not (cfg.plan_sighting_bonus or cfg.plan_escape_bonus):
+            return None, None
         n = len(belief)
-        if self._sightings is None or len(self._sightings.last) != n:
-            self._sightings = Sightings(n, belief.shape[1], self.config.confirm_threshold)
-            starts = np.ones(n, dtype=bool)
+        if self._followed is None or self._followed.n != n:
+            self._followed = FollowedMaps(cfg, self._geometry, belief)
         else:
             starts = np.zeros(n, dtype=bool) if self._starts is None else self._starts[:: self.n_uavs]
-            self._sightings.update(np.where(starts[:, None], self._sightings.last, belief))
-        self._sightings.reset(np.flatnonzero(starts), belief)
-        return self._sightings.cells()
+            self._followed.step(~starts, belief, own[..., 0] * cfg.grid_size[1] + own[..., 1])
+            self._followed.start(np.flatnonzero(starts), belief)
+        return self._followed.now()
 
     def _act(self, flat: np.ndarray) -> np.ndarray:
         cfg, U = self.config, self.n_uavs
@@ -66,7 +115,7 @@ class GreedyEntropy(HeuristicPolicy):
         n = len(teams)
         own = self._cells(flat, "own_cell").reshape(n, U, 2)
         belief = teams[:, 0, self.layout["belief"]].astype(np.float32)  # as the core keeps it
-        h = plan_values(belief, self._sighted(belief), cfg.plan_sighting_bonus)  # (n, C + 1), sink 0
+        h = plan_values(belief, cfg, *self._follow(belief, own))  # (n, C + 1), sink 0
         lsfv = teams[:, :, self.layout["lsfv"]].reshape(n, U, self._win, self._win)
         nxt = next_cells(own, cfg.grid_size)
         unsafe = self._unsafe(lsfv.reshape(n * U, self._win, self._win), own.reshape(-1, 2), nxt.reshape(-1, 9, 2))

@@ -20,6 +20,7 @@
       ego_plan: true
       gcla: false
       obs_type: ego_dict
+      plan_escape_bonus: 0.25
       plan_sighting_bonus: 5
       reward_split: own
       scenario_ranges:
