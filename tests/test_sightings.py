@@ -124,3 +124,16 @@ def test_without_the_escape_bonus_or_the_cue_the_core_keeps_no_cue():
 def test_a_bad_escape_bonus_is_refused_naming_the_key(bad):
     with pytest.raises(ValueError, match="plan_escape_bonus"):
         METSConfig(plan_escape_bonus=bad)
+
+
+def test_the_planner_starts_again_on_a_reset_map_without_episode_start():
+    """Called without ``episode_start``, the planner starts a copy's sightings again when its belief map is the
+    reset's (the prior everywhere), so that the last episode's sightings do not carry over."""
+    venv = build_vec_env(1, seed=5, monitor=False, n_uavs=4, max_steps=12, plan_sighting_bonus=5.0)
+    planner = GreedyEntropy(venv)
+    obs = venv.reset()
+    for _ in range(30):  # two resets
+        actions, _ = planner.predict(obs)
+        np.testing.assert_array_equal(actions.reshape(1, 4), venv.core.team_plan().moves)
+        obs, _, _, _ = venv.step(actions)
+    venv.close()

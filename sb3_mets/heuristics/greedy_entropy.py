@@ -94,7 +94,8 @@ class GreedyEntropy(HeuristicPolicy):
     def _follow(self, belief: np.ndarray, own: np.ndarray) -> tuple[np.ndarray | None, np.ndarray | None]:
         """The sightings and the escape cue's candidates ((n, C) bool, or None without their bonus) of the copies
         whose belief maps are ``belief`` (n, C) and UAV cells ``own`` (n, U, 2) now, followed since the last call;
-        a copy starts again at its episode's start (``episode_start`` of its first UAV)."""
+        a copy starts again at its episode's start: ``episode_start`` of its first UAV, or a belief map at the prior
+        everywhere (a reset's, for a caller that passes no ``episode_start``)."""
         cfg = self.config
         if not (cfg.plan_sighting_bonus or cfg.plan_escape_bonus):
             return None, None
@@ -102,7 +103,9 @@ class GreedyEntropy(HeuristicPolicy):
         if self._followed is None or self._followed.n != n:
             self._followed = FollowedMaps(cfg, self._geometry, belief)
         else:
-            starts = np.zeros(n, dtype=bool) if self._starts is None else self._starts[:: self.n_uavs]
+            starts = (belief == np.float32(cfg.prior)).all(axis=1)
+            if self._starts is not None:
+                starts |= self._starts[:: self.n_uavs]
             self._followed.step(~starts, belief, own[..., 0] * cfg.grid_size[1] + own[..., 1])
             self._followed.start(np.flatnonzero(starts), belief)
         return self._followed.now()
