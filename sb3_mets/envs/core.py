@@ -22,11 +22,10 @@ import numpy as np
 from sb3_mets.envs.config import METSConfig
 from sb3_mets.envs.draws import StepDraws
 from sb3_mets.envs.ego import EgoLayout, ego_observations, map_table, team_map
-from sb3_mets.envs.escape_cue import EscapeCue
 from sb3_mets.envs.geometry import ACTION_DELTAS, ACTION_NAMES, ESCAPE_DELTAS, GridGeometry, zone_matrix
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 from sb3_mets.envs.obstacles import ObstacleMaps
-from sb3_mets.envs.sightings import Sightings
+from sb3_mets.envs.sightings import FollowedMaps
 from sb3_mets.envs.tally import EpisodeTally
 from sb3_mets.envs.targets import ESCAPING, STATIONARY, EscapeTargets
 from sb3_mets.envs.team_plan import TeamPlan, plan_in_turns, plan_values
@@ -121,12 +120,13 @@ class METSCore:
         self.step_info_gain = np.zeros(B)
         self._own_split = cfg.reward_split == "own"
         self._team_share = float(cfg.team_share)
-        #: with ``ego_escape_cue`` or ``plan_escape_bonus``, where vanished targets may stand (docs/environment.md,
-        #: "The escape cue")
-        cued = cfg.ego_escape_cue or cfg.plan_escape_bonus
-        self.escape_cue = EscapeCue(g, B, cfg.confirm_threshold, cfg.escape_cells) if cued else None
-        #: with ``plan_sighting_bonus``, the team plan's sightings (docs/environment.md, "The team's plan")
-        self.sightings = Sightings(B, g.n_cells, cfg.confirm_threshold) if cfg.plan_sighting_bonus else None
+        #: with the escape cue or the plan's bonuses, the sightings and the escape cue followed from step to step
+        #: (docs/environment.md, "The team's plan", "The escape cue"), as the greedy planner follows them
+        follows = cfg.ego_escape_cue or cfg.plan_escape_bonus or cfg.plan_sighting_bonus
+        self.followed = FollowedMaps(cfg, g, B, self.tepm.belief32[:, : g.n_cells]) if follows else None
+        #: the followed escape cue (None without it) and sightings (None without their bonus)
+        self.escape_cue = self.followed.cue if follows else None
+        self.sightings = self.followed.sightings if cfg.plan_sighting_bonus else None
         self.uav_reward = np.zeros((B, U))  # the UAVs' shares of the last step's reward, with reward_split "own"
 
         self._row_start = g.row_starts(B)
@@ -171,10 +171,8 @@ class METSCore:
         self.t[idx] = 0
         self.total_entropy[idx] = self.tepm.total_entropy()[idx]
         self.tally.reset(idx)
-        if self.escape_cue is not None:
-            self.escape_cue.reset(idx)
-        if self.sightings is not None:
-            self.sightings.reset(idx, self.tepm.belief32[:, : self.n_cells])
+        if self.followed is not None:
+            self.followed.start(idx, self.tepm.belief32[:, : self.n_cells])
 
     def place(self, i: int, *, obstacles=None, targets=None, uavs=None) -> None:
         """Lay out copy ``i`` by hand (for crafted scenarios, tests and tools), after :meth:`reset`.
@@ -214,20 +212,10 @@ class METSCore:
         U, D, T = self.n_uavs, self.disc_size, self.n_targets
         self.t += 1
         collisions = self._move(a)
-        cue = self.escape_cue
-        # the scans' flat cells (n_copies, n_uavs, disc), where the shares or the cue read them before the scans
-        discs = (
-            self.geometry.scan_disc[self.uav_cell] + self._row_start[:, :, None]
-            if self._own_split or cue is not None
-            else None
-        )
-        # the cue reads b as the last observation showed it (before the ascent), as a planner on the observations can
-        b_before = self.tepm.belief32.reshape(-1)[discs] if cue is not None else None
         ascended = self._local_ascent()
+        discs = self.geometry.scan_disc[self.uav_cell] + self._row_start[:, :, None] if self._own_split else None
         h_before = self.tepm.entropy.reshape(-1)[discs] if self._own_split else None
         scanned = self._scan(draws[:, : U * D])
-        if cue is not None:
-            cue.record_scans(self.t, discs, b_before, self.tepm.belief32.reshape(-1)[discs])
         n_first, n_again, n_false, n_before = self._events(scanned, ascended)
         if self._own_split:  # the UAVs' shares read the targets' cells before they move
             self.uav_reward = self._shares(discs, h_before, collisions)
@@ -247,8 +235,8 @@ class METSCore:
         tally.false_alarms += n_false
         tally.first_before_escape += n_before
         tally.escapes += escapes
-        if self.sightings is not None:
-            self.sightings.update(self.tepm.belief32[:, : self.n_cells])
+        if self.followed is not None:  # from the last observation's belief map to this one's
+            self.followed.step(np.ones(self.n_copies, dtype=bool), self.tepm.belief32[:, : self.n_cells], self.uav_cell)
         return reward, self.t >= self.config.max_steps
 
     def _move(self, actions: np.ndarray) -> np.ndarray:
@@ -439,9 +427,8 @@ class METSCore:
         in index order, a move unsafe where it ends within ``d_safe`` of a known obstacle, H(b) of the belief as
         the observations carry it and the sightings (so that the planned moves are the planner's on the flat
         observation)."""
-        sighted = None if self.sightings is None else self.sightings.cells()
-        cued = self.escape_cue.candidates(self.t)[:, : self.n_cells] if self.config.plan_escape_bonus else None
-        h = plan_values(self.tepm.belief32[:, : self.n_cells], self.config, sighted, cued)
+        added = self.followed.now() if self.followed is not None else ()
+        h = plan_values(self.tepm.belief32[:, : self.n_cells], self.config, *added)
         unsafe = self._unsafe_moves()
         return plan_in_turns(h, self.uav_xy, unsafe, self.geometry.scan_disc, self.geometry.cell_xy, (self.nx, self.ny))
 

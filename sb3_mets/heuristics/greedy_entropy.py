@@ -6,7 +6,7 @@ UAVs of one env copy plan in agent order: the cells a UAV will scan are counted 
 after it, so the team spreads out instead of flying as one. The scoring is the team plan's
 (:func:`~sb3_mets.envs.team_plan.plan_in_turns`), which the ego observation's plan part reads too; with
 ``plan_sighting_bonus`` or ``plan_escape_bonus`` the planner follows the sightings or the escape cue from one
-observation to the next, as the core does (:class:`FollowedMaps`).
+observation to the next, as the core does (:class:`~sb3_mets.envs.sightings.FollowedMaps`).
 """
 
 from __future__ import annotations
@@ -15,59 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from sb3_mets.envs.escape_cue import EscapeCue
 from sb3_mets.envs.geometry import GridGeometry
-from sb3_mets.envs.sightings import Sightings
+from sb3_mets.envs.sightings import FollowedMaps
 from sb3_mets.envs.team_plan import next_cells, plan_in_turns, plan_values
 from sb3_mets.heuristics.base import HeuristicPolicy
 
-__all__ = ["GreedyEntropy", "FollowedMaps"]
-
-
-class FollowedMaps:
-    """What the planner follows from one observation to the next, per env copy, as the core does: the sightings
-    (:mod:`~sb3_mets.envs.sightings`) and, with ``plan_escape_bonus``, the escape cue
-    (:mod:`~sb3_mets.envs.escape_cue`), whose scans are the discs of the UAVs' cells after each step.
-
-    :param belief: (n, C) the copies' belief maps at their episodes' start
-    """
-
-    def __init__(self, config, geometry: GridGeometry, belief: np.ndarray) -> None:
-        self.config, self.n = config, len(belief)
-        C = geometry.n_cells
-        self._disc = geometry.scan_disc
-        self._rows = np.arange(self.n)[:, None, None] * (C + 1)  # each copy's first flat cell (a sink per row)
-        self.sightings = Sightings(self.n, C, config.confirm_threshold)
-        cued = config.plan_escape_bonus
-        self.cue = EscapeCue(geometry, self.n, config.confirm_threshold, config.escape_cells) if cued else None
-        self.t = np.zeros(self.n, dtype=np.int64)
-        self.start(np.arange(self.n), belief)
-
-    def start(self, idx: np.ndarray, belief: np.ndarray) -> None:
-        """Copies ``idx`` start an episode with the belief maps ``belief``."""
-        self.sightings.reset(idx, belief)
-        self.t[idx] = 0
-        if self.cue is not None:
-            self.cue.reset(idx)
-
-    def step(self, moved: np.ndarray, belief: np.ndarray, uav_cells: np.ndarray) -> None:
-        """The copies ``moved`` (n,) bool took a step to the belief maps ``belief`` (n, C), their UAVs now on the
-        flat cells ``uav_cells`` (n, U)."""
-        self.t[moved] += 1
-        if self.cue is not None and moved.any():
-            cells = (self._disc[uav_cells] + self._rows)[moved]  # the step's scans, flat over the rows
-            pad = np.zeros((self.n, 1), dtype=np.float32)
-            before = np.append(self.sightings.last, pad, axis=1).reshape(-1)[cells]
-            after = np.append(belief, pad, axis=1).reshape(-1)[cells]
-            self.cue.record_scans(self.t[moved], cells, before, after)
-        self.sightings.update(np.where(moved[:, None], belief, self.sightings.last))
-
-    def now(self) -> tuple[np.ndarray | None, np.ndarray | None]:
-        """The sightings and the candidates now, each None without its bonus."""
-        sighted = self.sightings.cells() if self.config.plan_sighting_bonus else None
-        C = self.sightings.last.shape[1]
-        candidates = self.cue.candidates(self.t)[:, :C] if self.cue is not None else None
-        return sighted, candidates
+__all__ = ["GreedyEntropy"]
 
 
 class GreedyEntropy(HeuristicPolicy):
@@ -101,7 +54,7 @@ class GreedyEntropy(HeuristicPolicy):
             return None, None
         n = len(belief)
         if self._followed is None or self._followed.n != n:
-            self._followed = FollowedMaps(cfg, self._geometry, belief)
+            self._followed = FollowedMaps(cfg, self._geometry, n, belief)
         else:
             starts = (belief == np.float32(cfg.prior)).all(axis=1)
             if self._starts is not None:
