@@ -15,9 +15,14 @@ from sb3_mets.envs.escape_cue import CUE_STEPS
 STAY, RIGHT = 8, 7
 
 
-def _cue_env():
+def _cue_env(**kwargs):
     env, draws = crafted(
-        uavs=[(10, 10), (10, 10)], targets=[(11, 10)], escape_move_prob=1.0, obs_type="ego", ego_escape_cue=True
+        uavs=[(10, 10), (10, 10)],
+        targets=[(11, 10)],
+        escape_move_prob=1.0,
+        obs_type="ego",
+        ego_escape_cue=True,
+        **kwargs,
     )
     first = {disc_index(env, u, (11, 10), (10, 10)): 0.0 for u in (0, 1)}
     draws.push(first | {env.core.disc_size * 2 + 1: 7 / 8 + 0.01})  # found at (11, 10); it flees right
@@ -50,6 +55,21 @@ def test_a_vanished_target_makes_its_rays_candidates_until_they_are_scanned_afte
     assert env.core.t[0] == 2 + CUE_STEPS * 4 and _candidates(env).any()
     act(env, STAY, STAY)
     assert not _candidates(env).any()  # followed for CUE_STEPS x escape_cells steps after the vanish
+
+
+@pytest.mark.parametrize("follow", [1, 0])
+def test_escape_cue_follow_sets_how_long_a_vanish_is_followed(follow):
+    """``escape_cue_follow`` k: the rays stay candidates for k x escape_cells steps after the vanish; 0: to the
+    episode's end, while they are not scanned."""
+    env, _ = _cue_env(escape_cue_follow=follow)
+    act(env, STAY, STAY)  # the vanish at step 2
+    assert _candidates(env)[7, 6]
+    for _ in range(4):  # escape_cells 4: steps 3..6
+        act(env, STAY, STAY)
+    assert env.core.t[0] == 2 + 4 and _candidates(env)[7, 6]
+    for _ in range(30):
+        act(env, STAY, STAY)
+    assert _candidates(env)[7, 6] == (follow == 0)
 
 
 def test_each_move_sees_the_candidates_in_its_footprint_and_the_distance_to_the_nearest():
@@ -96,3 +116,9 @@ def test_the_cue_needs_the_ego_observation():
         METSConfig(ego_escape_cue=True)
     with pytest.raises(ValueError, match="ego_escape_cue=1 is invalid; allowed: True or False"):
         METSConfig(obs_type="ego", ego_escape_cue=1)
+
+
+@pytest.mark.parametrize("follow", [-1, 1.5, True])
+def test_a_bad_escape_cue_follow_is_refused(follow):
+    with pytest.raises(ValueError, match=f"escape_cue_follow={follow!r} is invalid; allowed: an integer >= 0"):
+        METSConfig(obs_type="ego", ego_escape_cue=True, escape_cue_follow=follow)

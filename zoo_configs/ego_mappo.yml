@@ -5,7 +5,8 @@
 # per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. The actor also reads the
 # team plan (ego_plan: the greedy planner's scores of its nine moves, docs/environment.md, "The team's plan"), which
 # follows the sightings (plan_sighting_bonus 5: a cell whose b rose at its last change is worth 5 bits more) and the
-# escape cue (plan_escape_bonus 0.25 bits on each cell where a vanished target may stand). Before
+# escape cue (plan_escape_bonus 0.25 bits on each cell where a vanished target may stand, followed to the episode's
+# end: escape_cue_follow 0). Before
 # PPO it imitates the planner (105,000 agent-steps on top of n_timesteps, the target smoothed by 0.1), then 5
 # rollouts train the critic alone; PPO then keeps a light imitation term (imitation_coef 0.005) beside Eq. 17, each
 # UAV learning from its share of the reward (reward_split own). Its evaluations during training fly the default
@@ -44,6 +45,7 @@ default: &default
     reward_split: own       # each UAV learns from its share of the reward
     plan_sighting_bonus: 5  # the plan (and the imitation's labels) go for the sightings
     plan_escape_bonus: 0.25 # and for the escape cue's candidates
+    escape_cue_follow: 0    # the cue follows a vanish to the episode's end
     scenario_ranges:
       n_uavs: [2, 8]
       map_side: [15, 40]

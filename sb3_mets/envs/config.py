@@ -77,6 +77,7 @@ class METSConfig:
     ego_escape_cue: bool = False
     plan_sighting_bonus: float = 0.0
     plan_escape_bonus: float = 0.0
+    escape_cue_follow: int = 3
     scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:
@@ -220,6 +221,12 @@ class METSConfig:
             self._fail("plan_sighting_bonus", "a number >= 0 (bits the team plan adds to a sighted cell)")
         if not (_is_real(self.plan_escape_bonus) and self.plan_escape_bonus >= 0.0):
             self._fail("plan_escape_bonus", "a number >= 0 (bits the team plan adds to an escape cue's candidate cell)")
+        if not (_is_int(self.escape_cue_follow) and self.escape_cue_follow >= 0):
+            self._fail(
+                "escape_cue_follow",
+                "an integer >= 0 (the escape cue follows a vanish for this many times escape_cells steps; 0: to the "
+                "episode's end)",
+            )
         if self.scenario_ranges is not None and self.obs_type not in ("ego", "ego_dict"):
             raise ValueError(
                 f"METS config: scenario_ranges needs an observation of one shape for every scenario; obs_type="

@@ -90,6 +90,11 @@ class EgoLayout:
             parts["escape"] = slice(end, self.size)
         return parts
 
+    def plan_move_window(self) -> tuple[int, int]:
+        """[start, stop) of the plan's move one-hot (the plan part's last 9 values; needs ``plan``)."""
+        stop = self.slices()["plan"].stop
+        return stop - 9, stop
+
     def as_dict(self) -> dict[str, list[int]]:
         """Each part's [start, stop) (what export writes into ``actor.json``)."""
         return {name: [part.start, part.stop] for name, part in self.slices().items()}

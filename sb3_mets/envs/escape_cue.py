@@ -3,11 +3,12 @@ target the team believed in may have fled to, from the belief map alone.
 
 A cell *vanishes* when a scan takes its b from above ε (a target believed there) to ε or below: the target has
 left it, or was never there. A fleeing target moves in a straight line along one of the eight moves, up to
-``escape_cells`` cells, and stands still again ``escape_cells`` steps after its alert. So for ``CUE_STEPS`` ×
-``escape_cells`` steps after a vanish, the cells on its eight rays (1 to ``escape_cells`` cells away) are
-*candidates* until a scan at or after the step the target could have stopped there (the vanish step +
-``escape_cells`` − 1) looks at them. Per move of Fig. 3 the UAV sees the share of its footprint's cells that are
-candidates after the move, and the Chebyshev distance from the move's cell to the nearest candidate.
+``escape_cells`` cells, and stands still again ``escape_cells`` steps after its alert. So for ``follow`` (by
+default ``CUE_STEPS``; 0: to the episode's end, ``escape_cue_follow``) × ``escape_cells`` steps after a vanish,
+the cells on its eight rays (1 to ``escape_cells`` cells away) are *candidates* until a scan at or after the
+step the target could have stopped there (the vanish step + ``escape_cells`` − 1) looks at them. Per move of
+Fig. 3 the UAV sees the share of its footprint's cells that are candidates after the move, and the Chebyshev
+distance from the move's cell to the nearest candidate.
 
 The cue holds no target's identity or position: every UAV of a team could keep it from the belief maps it shares.
 """
@@ -23,7 +24,7 @@ __all__ = ["EscapeCue", "CUE_PARTS", "CUE_STEPS"]
 #: per move of Fig. 3 (9 each): the share of the move's footprint that is a candidate, and the distance in cells
 #: from the move's cell to the nearest candidate (/ 40, at most 1; 1 when there is none)
 CUE_PARTS = ("escape_share", "escape_distance")
-#: a vanish is followed for this many times ``escape_cells`` steps
+#: a vanish is followed for this many times ``escape_cells`` steps (``escape_cue_follow``'s default)
 CUE_STEPS = 3
 
 
@@ -31,9 +32,11 @@ class EscapeCue:
     """The vanished cells and the last scan of every cell, per copy of a core (``(n_copies, cells + 1)``, the sink
     last), and the cue read from them."""
 
-    def __init__(self, geometry, n_copies: int, confirm_threshold: float, escape_cells: int) -> None:
+    def __init__(self, geometry, n_copies: int, confirm_threshold: float, escape_cells: int, follow: int = CUE_STEPS) -> None:
         self.geometry = geometry
         self.eps, self.n_c = float(confirm_threshold), int(escape_cells)
+        #: the steps a vanish is followed for (None: to the episode's end)
+        self.horizon = int(follow) * self.n_c if follow else None
         shape = (n_copies, geometry.n_cells + 1)
         self.vanished_at = np.full(shape, -1, dtype=np.int64)  # the step of a cell's last vanish (-1: none)
         self.scanned_at = np.full(shape, -1, dtype=np.int64)  # the step of a cell's last scan (-1: none)
@@ -53,8 +56,10 @@ class EscapeCue:
 
     def candidates(self, t: np.ndarray) -> np.ndarray:
         """(n_copies, cells + 1) bool: the cells where a target that vanished may stand now (the sink never)."""
-        age = t[:, None] - self.vanished_at
-        rows, cells = np.nonzero((self.vanished_at >= 0) & (age <= CUE_STEPS * self.n_c))
+        followed = self.vanished_at >= 0
+        if self.horizon is not None:
+            followed &= t[:, None] - self.vanished_at <= self.horizon
+        rows, cells = np.nonzero(followed)
         out = np.zeros(self.vanished_at.shape, dtype=bool)
         if not rows.size:
             return out

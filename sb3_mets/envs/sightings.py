@@ -64,7 +64,9 @@ class FollowedMaps:
         self._rows = np.arange(n)[:, None, None]  # each copy's row, for the flat look-ups
         self.sightings = Sightings(n, C, config.confirm_threshold)
         cued = config.ego_escape_cue or config.plan_escape_bonus
-        self.cue = EscapeCue(geometry, n, config.confirm_threshold, config.escape_cells) if cued else None
+        self.cue = (
+            EscapeCue(geometry, n, config.confirm_threshold, config.escape_cells, config.escape_cue_follow) if cued else None
+        )
         self.t = np.zeros(n, dtype=np.int64)
         self.start(np.arange(n), belief)
 

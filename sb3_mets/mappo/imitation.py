@@ -38,8 +38,8 @@ def planner_actions(venv: Any) -> np.ndarray:
 def planned_moves(obs: th.Tensor, layout) -> th.Tensor:
     """The team plan's move of each row of ego observations ``obs`` (N, ``layout.size``), from its plan part's
     one-hot (``ego_plan``; docs/environment.md, "The team's plan")."""
-    stop = layout.slices()["plan"].stop
-    return obs[:, stop - 9 : stop].argmax(dim=1)
+    start, stop = layout.plan_move_window()
+    return obs[:, start:stop].argmax(dim=1)
 
 
 def _fit(

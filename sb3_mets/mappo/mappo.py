@@ -715,6 +715,23 @@ class EgoMAPPO(MAPPO):
             )
         super()._check_values()
 
+    def _setup_model(self) -> None:
+        self._fill_plan_window()
+        super()._setup_model()
+
+    def _fill_plan_window(self) -> None:
+        """A plan prior (``policy_kwargs["plan_prior"]``) reads the team plan's move from the env's ego layout;
+        kept in ``policy_kwargs``, so a saved model loads without an env."""
+        if not self.policy_kwargs.get("plan_prior") or self.policy_kwargs.get("plan_window") is not None:
+            return
+        config = self._mets_config()
+        if config is None or not config.ego_plan:
+            raise ValueError(
+                f"{type(self).__name__}: policy_kwargs plan_prior={self.policy_kwargs['plan_prior']} reads the team "
+                "plan's move from the observation; allowed: an env with ego_plan=True, or plan_prior=0."
+            )
+        self.policy_kwargs["plan_window"] = EgoLayout.of(config).plan_move_window()
+
     def learn(self, total_timesteps: int, *args, **kwargs):
         if self.imitation_timesteps and self.imitation_log is None:
             update_learning_rate(self.policy.actor_optimizer, self.imitation_learning_rate)

@@ -22,7 +22,15 @@ from sb3_mets.common.nets.noisy import reset_noise
 from sb3_mets.common.nets.team_state import team_state, team_state_shape
 from sb3_mets.common.nets.value_norm import ValueNorm
 
-__all__ = ["MAPPOPolicy", "MultiInputPolicy", "CRITIC_EXTRACTORS", "mask_logits", "sample_categorical"]
+__all__ = [
+    "MAPPOPolicy",
+    "MultiInputPolicy",
+    "CRITIC_EXTRACTORS",
+    "PlanPriorActor",
+    "add_plan_prior",
+    "mask_logits",
+    "sample_categorical",
+]
 
 #: critic extractors by name, for YAML files: ``policy_kwargs: "dict(critic_extractor_class='stee')"``
 CRITIC_EXTRACTORS = {"mlp": StateMLPExtractor, "stee": STEEExtractor}
@@ -35,6 +43,25 @@ def mask_logits(logits: th.Tensor, action_masks: th.Tensor | None) -> th.Tensor:
     if action_masks is None:
         return logits
     return logits.masked_fill(~action_masks.bool(), -1e8)
+
+
+def add_plan_prior(logits: th.Tensor, obs: th.Tensor, prior: float, window: tuple[int, int]) -> th.Tensor:
+    """The logits (N, 9) with ``prior`` added to the team plan's move, the one-hot ``obs[:, start:stop]``
+    (docs/algorithms.md, "EGO-MAPPO"): the actor's network learns a residual over the plan, whose move it takes
+    with its own logits at zero, so PPO departs from the plan only where its logits outweigh ``prior``."""
+    start, stop = window
+    return logits + prior * obs[:, start:stop]
+
+
+class PlanPriorActor(nn.Module):
+    """An actor (observation -> logits) followed by :func:`add_plan_prior` (what ONNX export records)."""
+
+    def __init__(self, actor: nn.Module, prior: float, window: tuple[int, int]) -> None:
+        super().__init__()
+        self.actor, self.prior, self.window = actor, float(prior), tuple(window)
+
+    def forward(self, obs: th.Tensor) -> th.Tensor:
+        return add_plan_prior(self.actor(obs), obs, self.prior, self.window)
 
 
 def sample_categorical(logits: th.Tensor) -> tuple[th.Tensor, th.Tensor]:
@@ -75,6 +102,10 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         observation, N-channel convolutional features of the LSFV window (:class:`LSFVConvActorNet`, ours)
     :param lsfv_window: (start, side) of the LSFV in the flat observation (needed with ``lsfv_conv_channels``;
         the MAPPO learner fills it in from its env)
+    :param plan_prior: α ≥ 0: α added to the logit of the team plan's move, read from the observation's one-hot
+        ``plan_window`` (``ego_plan``): the actor is a residual over the plan (:func:`add_plan_prior`); 0: none
+    :param plan_window: (start, stop) of the plan's move one-hot in the flat observation (needed with
+        ``plan_prior``; EGO-MAPPO fills it in from its env)
     :param optimizer_class: optimizer of both networks
     :param optimizer_kwargs: its keyword arguments (default eps=1e-5, as official MAPPO, and foreach=True)
     """
@@ -94,6 +125,8 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         feature_norm: bool = True,
         lsfv_conv_channels: int = 0,
         lsfv_window: tuple[int, int] | None = None,
+        plan_prior: float = 0.0,
+        plan_window: tuple[int, int] | None = None,
         optimizer_class: type[th.optim.Optimizer] = th.optim.Adam,
         optimizer_kwargs: dict[str, Any] | None = None,
         use_sde: bool = False,
@@ -123,6 +156,15 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
         self.feature_norm = feature_norm
         self.lsfv_conv_channels = int(lsfv_conv_channels)
         self.lsfv_window = None if lsfv_window is None else tuple(int(v) for v in lsfv_window)
+        self.plan_prior = float(plan_prior)
+        self.plan_window = None if plan_window is None else tuple(int(v) for v in plan_window)
+        if self.plan_prior < 0:
+            raise ValueError(f"plan_prior={plan_prior} is invalid; allowed: a float >= 0 (0: no prior).")
+        if self.plan_prior and (self.plan_window is None or self.plan_window[1] - self.plan_window[0] != 9):
+            raise ValueError(
+                f"plan_prior={plan_prior} needs plan_window=(start, start + 9), the plan's move one-hot in the "
+                f"observation (got {plan_window}); EGO-MAPPO fills it in from an env with ego_plan=True."
+            )
         self.critic_lr_schedule = critic_lr_schedule or lr_schedule
         self._build(lr_schedule)
 
@@ -185,6 +227,8 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
             feature_norm=self.feature_norm,
             lsfv_conv_channels=self.lsfv_conv_channels,
             lsfv_window=self.lsfv_window,
+            plan_prior=self.plan_prior,
+            plan_window=self.plan_window,
             lr_schedule=self._dummy_schedule,
             critic_lr_schedule=self._dummy_schedule,
         )
@@ -207,11 +251,16 @@ class MAPPOPolicy(ObsActorMixin, BasePolicy):
 
     def actor_module(self) -> nn.Module:
         """The decentralized actor alone, flat observation (n, obs_size) -> logits of the 9 moves (n, 9)."""
-        return nn.Sequential(self.actor_norm, self.actor_net, self.action_net)
+        actor = nn.Sequential(self.actor_norm, self.actor_net, self.action_net)
+        return PlanPriorActor(actor, self.plan_prior, self.plan_window) if self.plan_prior else actor
 
     def action_logits(self, obs: th.Tensor, action_masks: th.Tensor | None = None) -> th.Tensor:
         """Unnormalized log-probabilities of the 9 moves, (N, 9) (the masked moves' at -1e8: :func:`mask_logits`)."""
-        return mask_logits(self.action_net(self.actor_net(self.actor_norm(obs.float()))), action_masks)
+        obs = obs.float()
+        logits = self.action_net(self.actor_net(self.actor_norm(obs)))
+        if self.plan_prior:
+            logits = add_plan_prior(logits, obs, self.plan_prior, self.plan_window)
+        return mask_logits(logits, action_masks)
 
     def _predict(
         self, observation: dict[str, th.Tensor] | th.Tensor, deterministic: bool = False, action_masks: th.Tensor | None = None

@@ -18,6 +18,7 @@
   - - env_kwargs
     - ego_agent_state: true
       ego_plan: true
+      escape_cue_follow: 0
       gcla: false
       obs_type: ego_dict
       plan_escape_bonus: 0.25
