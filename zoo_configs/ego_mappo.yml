@@ -5,7 +5,7 @@
 # per side), their targets (x 0.5..1.5) and their episode length (x 1..2) at every episode. The actor also reads the
 # team plan (ego_plan: the greedy planner's scores of its nine moves, docs/environment.md, "The team's plan"), which
 # follows the sightings (plan_sighting_bonus 5: a cell whose b rose at its last change is worth 5 bits more) and the
-# escape cue (plan_escape_bonus 0.25 bits on each cell where a vanished target may stand, followed to the episode's
+# escape cue (plan_escape_bonus 0.1 bits on each cell where a vanished target may stand, followed to the episode's
 # end: escape_cue_follow 0). Before
 # PPO it imitates the planner (105,000 agent-steps on top of n_timesteps, the target smoothed by 0.1), then 5
 # rollouts train the critic alone; PPO then keeps a light imitation term (imitation_coef 0.005) beside Eq. 17, each
@@ -44,7 +44,7 @@ default: &default
     ego_agent_state: true   # the critic's state: the team map and the UAV's own ego observation
     reward_split: own       # each UAV learns from its share of the reward
     plan_sighting_bonus: 5  # the plan (and the imitation's labels) go for the sightings
-    plan_escape_bonus: 0.25 # and for the escape cue's candidates
+    plan_escape_bonus: 0.1  # and for the escape cue's candidates
     escape_cue_follow: 0    # the cue follows a vanish to the episode's end
     scenario_ranges:
       n_uavs: [2, 8]

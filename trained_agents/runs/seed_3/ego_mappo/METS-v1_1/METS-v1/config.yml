@@ -21,7 +21,7 @@
       escape_cue_follow: 0
       gcla: false
       obs_type: ego_dict
-      plan_escape_bonus: 0.25
+      plan_escape_bonus: 0.1
       plan_sighting_bonus: 5
       reward_split: own
       scenario_ranges:
