@@ -7,6 +7,7 @@ import numbers
 from dataclasses import dataclass
 from typing import Any
 
+from sb3_mets.envs.escape_cue import CUE_STEPS
 from sb3_mets.envs.layout import ObservationLayout, StateLayout
 
 __all__ = ["METSConfig", "OBS_TYPES", "REWARD_SPLITS", "with_required"]
@@ -77,7 +78,7 @@ class METSConfig:
     ego_escape_cue: bool = False
     plan_sighting_bonus: float = 0.0
     plan_escape_bonus: float = 0.0
-    escape_cue_follow: int = 3
+    escape_cue_follow: int = CUE_STEPS
     scenario_ranges: tuple[tuple[Any, ...], ...] | None = None
 
     def __post_init__(self) -> None:

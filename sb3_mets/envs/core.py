@@ -122,7 +122,7 @@ class METSCore:
         self._team_share = float(cfg.team_share)
         #: with the escape cue or the plan's bonuses, the sightings and the escape cue followed from step to step
         #: (docs/environment.md, "The team's plan", "The escape cue"), as the greedy planner follows them
-        follows = cfg.ego_escape_cue or cfg.plan_escape_bonus or cfg.plan_sighting_bonus
+        follows = FollowedMaps.needed(cfg)
         self.followed = FollowedMaps(cfg, g, B, self.tepm.belief32[:, : g.n_cells]) if follows else None
         #: the followed escape cue (None without it) and sightings (None without their bonus)
         self.escape_cue = self.followed.cue if follows else None

@@ -24,7 +24,7 @@ __all__ = ["EscapeCue", "CUE_PARTS", "CUE_STEPS"]
 #: per move of Fig. 3 (9 each): the share of the move's footprint that is a candidate, and the distance in cells
 #: from the move's cell to the nearest candidate (/ 40, at most 1; 1 when there is none)
 CUE_PARTS = ("escape_share", "escape_distance")
-#: a vanish is followed for this many times ``escape_cells`` steps (``escape_cue_follow``'s default)
+#: a vanish is followed for this many times ``escape_cells`` steps by default (``escape_cue_follow``'s default)
 CUE_STEPS = 3
 
 
@@ -32,7 +32,7 @@ class EscapeCue:
     """The vanished cells and the last scan of every cell, per copy of a core (``(n_copies, cells + 1)``, the sink
     last), and the cue read from them."""
 
-    def __init__(self, geometry, n_copies: int, confirm_threshold: float, escape_cells: int, follow: int = CUE_STEPS) -> None:
+    def __init__(self, geometry, n_copies: int, confirm_threshold: float, escape_cells: int, follow: int) -> None:
         self.geometry = geometry
         self.eps, self.n_c = float(confirm_threshold), int(escape_cells)
         #: the steps a vanish is followed for (None: to the episode's end)

@@ -57,6 +57,11 @@ class FollowedMaps:
     :param belief: (n, C) the copies' belief maps at their episodes' start
     """
 
+    @staticmethod
+    def needed(config) -> bool:
+        """Whether a core of ``config`` follows anything: the escape cue in its observation, or a plan bonus."""
+        return bool(config.ego_escape_cue or config.plan_escape_bonus or config.plan_sighting_bonus)
+
     def __init__(self, config, geometry, n: int, belief: np.ndarray) -> None:
         self.config, self.n = config, n
         self._C = C = geometry.n_cells
